@@ -127,7 +127,7 @@ class SafetyMonitor:
         cfg = self.config
         in_collision = min_clearance_m < 0.0
         self_collision = self_distance_m < cfg.self_collision_radius_m
-        margin = float(np.min(q_limit_rad - np.abs(q)))
+        margin = q_limit_rad - float(np.abs(q).max())
         violation = ssm_separation_m < ssm_required_m
         cost = 1.0 if (in_collision or self_collision or min_clearance_m < cfg.safety_margin_m) else 0.0
         return StepSafety(
@@ -170,7 +170,7 @@ class SafetyMonitor:
         self._max_leak = max(self._max_leak, float(null_space_leak))
         self._effort += math.sqrt(float(d_rad_s @ d_rad_s)) * self.dt_s
         if self._q_prev is not None:
-            self._travel += float(np.sum(np.abs(q - self._q_prev)))
+            self._travel += float(np.abs(q - self._q_prev).sum())
         self._q_prev = np.array(q, dtype=float)
         self._left_image = self._left_image or not feature_visible
 

@@ -235,3 +235,42 @@ def test_jacobian_terms_fast_path_equals_eigen_path(rng):
         np.testing.assert_allclose(fast.N, np.eye(6) - J.T @ (U / w) @ U.T @ J, atol=1e-9)
         assert fast.sigma_min == pytest.approx(np.sqrt(w[0]), rel=1e-7)
         assert linalg.damping_factor(fast.sigma_min, 0.04, 0.04) == 0.0
+
+
+@pytest.mark.parametrize("n_k", [15, 9])
+def test_blockwise_regressor_product_equals_Y_k_transpose(rng, n_k):
+    """The adaptation law's Y_k^T e, formed block by block, equals the regressor matrix's product."""
+    for _ in range(50):
+        r_dot, x, e = rng.normal(size=3), rng.normal(size=2), rng.normal(size=2)
+        np.testing.assert_allclose(reg.Y_k_T_e(r_dot, x, e, n_k), reg.Y_k(r_dot, x, n_k).T @ e, rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError, match="n_k"):
+        reg.Y_k_T_e(r_dot, x, e, 12)
+
+
+def test_pinv_2x3_apply_equals_pinv_times_vector(rng):
+    from avnsi_gym.control.linalg import pinv_2x3_apply
+
+    for thr in (0.0, 0.02, 5.0):  # 5.0 damps every draw
+        for _ in range(50):
+            A, w = rng.normal(size=(2, 3)) * rng.uniform(0.01, 2.0), tuple(rng.normal(size=2))
+            P, s = pinv_2x3(A, thr)
+            v, s2 = pinv_2x3_apply(A, w, thr)
+            np.testing.assert_allclose(v, P @ np.array(w), rtol=1e-10, atol=1e-12)
+            assert s2 == pytest.approx(s, rel=1e-12, abs=1e-15)
+    v, s = pinv_2x3_apply(np.zeros((2, 3)), (1.0, 1.0), 0.0)  # rank 0, undamped: no motion rather than inf
+    assert np.all(v == 0.0) and s == 0.0
+
+
+def test_jacobian_terms_without_projector_gives_the_same_null_space_motion(rng):
+    """``with_projector=False`` skips N only where ``d - J^+ J d`` is exactly ``N d``."""
+    for _ in range(50):
+        J = position_jacobian_dh(rng.uniform(-np.pi, np.pi, 6))
+        d = rng.normal(size=6)
+        full = jacobian_terms(J, 0.04, 0.04)
+        lean = jacobian_terms(J, 0.04, 0.04, with_projector=False)
+        np.testing.assert_array_equal(lean.J_pinv, full.J_pinv)
+        if lean.N is None:
+            assert full.damping == 0.0
+            np.testing.assert_allclose(d - lean.J_pinv @ (J @ d), full.N @ d, atol=1e-12)
+        else:  # damped: the exact projector is still returned
+            np.testing.assert_array_equal(lean.N, full.N)

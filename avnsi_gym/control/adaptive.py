@@ -26,7 +26,7 @@ import numpy as np
 
 from avnsi_gym.config import ConfigError, field
 from avnsi_gym.control import regressors as reg
-from avnsi_gym.control.linalg import jacobian_terms, pinv_2x3, saturate
+from avnsi_gym.control.linalg import jacobian_terms, pinv_2x3_apply, saturate
 
 
 def project_halfspace_ball(theta: np.ndarray, phi: np.ndarray, z_min: float, bound: float) -> np.ndarray:
@@ -137,6 +137,10 @@ class AdaptiveVisionController:
             self.L_k = np.concatenate((np.full(6, 2.0 * config.L_k), np.full(3, config.L_k)))
         self._L_z_positive = bool(np.all(self.L_z > 0))
         self._L_k_positive = bool(np.all(self.L_k > 0))
+        self._inv_L_z = 1.0 / self.L_z if self._L_z_positive else None
+        self._inv_L_k = 1.0 / self.L_k if self._L_k_positive else None
+        self._K_p = (float(self.K_p[0]), float(self.K_p[1]))
+        self._inv_c_d = 1.0 / float(config.c_d)
         self.theta_z_hat = np.zeros(reg.N_Z)
         self.theta_k_hat = np.zeros(self.n_k)
         self._ready = False
@@ -178,13 +182,15 @@ class AdaptiveVisionController:
         z_hat: float,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Continuous-time laws: ``(theta_z_hat_dot, theta_k_hat_dot)`` (eqs. updateThetaz, updateThetak)."""
-        tz_dot = -(self.L_z * (reg.Y_z(x_bar_dot, r).T @ e_bar)) / z_hat
-        tk_dot = (self.L_k * (reg.Y_k(r_dot, x_bar, self.n_k).T @ e_bar)) / z_hat
+        # Y_z^T e = [r; 1] (x_dot . e), Y_k^T e by blocks (regressors.Y_k_T_e): no regressor matrices built
+        xe = float(x_bar_dot[0]) * float(e_bar[0]) + float(x_bar_dot[1]) * float(e_bar[1])
+        r0, r1, r2 = r.tolist()
+        tz_dot = self.L_z * np.array((r0, r1, r2, 1.0)) * (-xe / z_hat)
+        tk_dot = self.L_k * reg.Y_k_T_e(r_dot, x_bar, e_bar, self.n_k) * (1.0 / z_hat)
         return tz_dot, tk_dot
 
-    def _project(self, r: np.ndarray) -> None:
-        """Keep z_hat(r) >= z_min and the estimates inside their norm balls (convex projections)."""
-        phi = np.append(r, 1.0)
+    def _project(self, phi: np.ndarray) -> None:
+        """Keep z_hat(r) >= z_min and the estimates inside their norm balls (convex projections); phi = [r; 1]."""
         # one projection onto {z(r) >= z_min} and the ball together (L_z is a multiple of I, so Euclidean):
         # scaling into the ball after the z_min step could push z_hat below z_min again
         self.theta_z_hat = project_halfspace_ball(self.theta_z_hat, phi, self.config.z_min_m, self._theta_z_bound)
@@ -231,11 +237,13 @@ class AdaptiveVisionController:
         """
         if not self._ready:
             raise RuntimeError("call reset() before observe()")
-        r = np.asarray(r_m, dtype=float).reshape(3)
+        r = np.array(r_m, dtype=float).reshape(3)  # a copy: the stored sample must not alias the caller's array
         if measured:
             x_bar = self.normalise(x_px)
         else:
             x_bar = self._x_bar if self._x_bar is not None else self.normalise(x_d_px)
+        r0, r1, r2 = r.tolist()
+        phi = np.array((r0, r1, r2, 1.0))
         reason = self._freeze_reason(measured, x_bar, joint_limit_clipped, target_in_image)
         adapted = False
         if reason is None:
@@ -246,11 +254,11 @@ class AdaptiveVisionController:
             self.theta_k_hat = self.theta_k_hat + self.dt_s * tk_dot
             adapted = True
         self.frozen_reason = reason or ""
-        self._project(r)
+        self._project(phi)
         self._x_bar = x_bar
         self._r = r
         self._e_bar = x_bar - self.normalise(x_d_px)
-        self._z_hat = reg.depth(self.theta_z_hat, r)
+        self._z_hat = float(self.theta_z_hat @ phi)
         self.depth_hat_m = self._z_hat
         self._sample_measured = measured
         self._target_in_image = target_in_image
@@ -262,11 +270,17 @@ class AdaptiveVisionController:
         if self._x_bar is None:
             raise RuntimeError("call observe() before command()")
         cfg = self.config
-        jt = jacobian_terms(J, cfg.damping_sigma_threshold_m, cfg.damping_max_m)
+        jt = jacobian_terms(J, cfg.damping_sigma_threshold_m, cfg.damping_max_m, with_projector=False)
         Js_hat = reg.image_jacobian(self.theta_k_hat, self._x_bar, self.n_k)
-        Js_pinv, sigma_js = pinv_2x3(Js_hat, cfg.image_jacobian_sigma_threshold)
-        u_T = -self._z_hat * (jt.J_pinv @ (Js_pinv @ (self.K_p * self._e_bar)))
-        u_N = jt.N @ np.asarray(d_rad_s, dtype=float) / cfg.c_d
+        e0, e1 = self._e_bar.tolist()
+        w = (self._K_p[0] * e0, self._K_p[1] * e1)
+        r_dot, sigma_js = pinv_2x3_apply(Js_hat, w, cfg.image_jacobian_sigma_threshold)  # J_s_hat^+ K_p e
+        u_T = jt.J_pinv @ r_dot * (-self._z_hat)
+        d = np.asarray(d_rad_s, dtype=float)
+        if jt.N is None:  # undamped closed form: N d = d - J^+ J d exactly
+            u_N = (d - jt.J_pinv @ (J @ d)) * self._inv_c_d
+        else:
+            u_N = jt.N @ d * self._inv_c_d
         u = u_T + u_N
         if cfg.saturate:
             u, sat, scale = saturate(u, cfg.max_joint_speed_rad_s)
@@ -301,10 +315,10 @@ class AdaptiveVisionController:
         """
         V = 0.5 * float(self._e_bar @ self._e_bar)
         if self.adaptive:
-            dz = self.theta_z_hat - theta_z_true
-            dk = self.theta_k_hat - theta_k_true
             if self._L_z_positive:
-                V += 0.5 * float(dz @ (dz / self.L_z))
+                dz = self.theta_z_hat - theta_z_true
+                V += 0.5 * float(dz @ (dz * self._inv_L_z))
             if self._L_k_positive:
-                V += 0.5 * float(dk @ (dk / self.L_k))
+                dk = self.theta_k_hat - theta_k_true
+                V += 0.5 * float(dk @ (dk * self._inv_L_k))
         return V

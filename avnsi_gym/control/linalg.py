@@ -21,7 +21,7 @@ def damping_factor(sigma_min: float, sigma_threshold: float, lambda_max: float) 
     if sigma_min >= sigma_threshold or lambda_max <= 0.0:
         return 0.0
     ratio = sigma_min / sigma_threshold
-    return lambda_max * np.sqrt(1.0 - ratio * ratio)
+    return lambda_max * math.sqrt(1.0 - ratio * ratio)
 
 
 def damped_pinv(J: np.ndarray, damping: float) -> np.ndarray:
@@ -38,8 +38,12 @@ def damped_pinv(J: np.ndarray, damping: float) -> np.ndarray:
 
 def min_eigenvalue_sym3(M: np.ndarray) -> float:
     """Smallest eigenvalue of a symmetric 3x3 matrix, closed form (trigonometric; Smith 1961)."""
-    a, b, c = float(M[0, 0]), float(M[1, 1]), float(M[2, 2])
-    d, e, f = float(M[0, 1]), float(M[0, 2]), float(M[1, 2])
+    (a, d, e), (_, b, f), (_, _, c) = np.asarray(M, dtype=float).tolist()
+    return _min_eigenvalue_sym3(a, b, c, d, e, f)
+
+
+def _min_eigenvalue_sym3(a: float, b: float, c: float, d: float, e: float, f: float) -> float:
+    """:func:`min_eigenvalue_sym3` of ``[[a, d, e], [d, b, f], [e, f, c]]`` on Python floats."""
     q = (a + b + c) / 3.0
     p1 = d * d + e * e + f * f
     p2 = (a - q) ** 2 + (b - q) ** 2 + (c - q) ** 2 + 2.0 * p1
@@ -63,19 +67,29 @@ def inv_sym3(M: np.ndarray) -> np.ndarray:
     return np.array(((A, D, E), (D, B, F), (E, F, C))) / det
 
 
-def jacobian_terms(J: np.ndarray, sigma_threshold: float, lambda_max: float, rank_tol: float = 1e-10) -> JacobianTerms:
+def jacobian_terms(
+    J: np.ndarray, sigma_threshold: float, lambda_max: float, rank_tol: float = 1e-10, with_projector: bool = True
+) -> JacobianTerms:
     """Damped pseudo-inverse ``J^T (J J^T + lambda^2 I)^-1``, projector ``N = I - J^+ J`` and sigma_min(J).
 
     ``N`` projects onto the orthogonal complement of J's row space, so ``J N = 0`` to rounding
-    even where the damped inverse is used for the task term.
+    even where the damped inverse is used for the task term. ``with_projector=False`` lets the
+    closed-form 3x6 path skip forming ``N`` (it is then ``None``, and ``N d = d - J^+ (J d)`` exactly,
+    since ``J^+`` is undamped there); the eigen path always returns it.
     """
     JJt = J @ J.T
     if JJt.shape == (3, 3):  # the 3x6 task: closed form, unless near a singularity
-        lam_min = min_eigenvalue_sym3(JJt)
+        (a, d, e), (_, b, f), (_, _, c) = JJt.tolist()
+        lam_min = _min_eigenvalue_sym3(a, b, c, d, e, f)
         sigma_min = math.sqrt(max(lam_min, 0.0))
-        if sigma_min >= sigma_threshold and lam_min > rank_tol * float(np.trace(JJt)):
-            J_pinv = J.T @ inv_sym3(JJt)
-            return JacobianTerms(J_pinv, np.eye(J.shape[1]) - J_pinv @ J, sigma_min, 0.0)
+        if sigma_min >= sigma_threshold and lam_min > rank_tol * (a + b + c):
+            A, B, C = b * c - f * f, a * c - e * e, a * b - d * d
+            D, E, F = e * f - d * c, d * f - e * b, d * e - a * f
+            s = 1.0 / (a * A + d * D + e * E)
+            inv = ((A * s, D * s, E * s), (D * s, B * s, F * s), (E * s, F * s, C * s))
+            J_pinv = J.T @ inv
+            N = np.eye(J.shape[1]) - J_pinv @ J if with_projector else None
+            return JacobianTerms(J_pinv, N, sigma_min, 0.0)
     w, U = np.linalg.eigh(JJt)  # ascending eigenvalues = sigma^2
     w = np.maximum(w, 0.0)
     sigma_min = float(np.sqrt(w[0]))
@@ -106,6 +120,26 @@ def pinv_2x3(Js: np.ndarray, sigma_threshold: float) -> tuple[np.ndarray, float]
         return np.zeros((3, 2)), sigma_min
     inv = np.array([[c, -b], [-b, a]]) / det
     return Js.T @ inv, sigma_min
+
+
+def pinv_2x3_apply(Js: np.ndarray, w: tuple[float, float], sigma_threshold: float) -> tuple[np.ndarray, float]:
+    """``(pinv_2x3(Js, sigma_threshold)[0] @ w, sigma_min(Js))`` without forming the 3x2 inverse."""
+    (r0, r1) = Js.tolist()
+    a = r0[0] * r0[0] + r0[1] * r0[1] + r0[2] * r0[2]
+    b = r0[0] * r1[0] + r0[1] * r1[1] + r0[2] * r1[2]
+    c = r1[0] * r1[0] + r1[1] * r1[1] + r1[2] * r1[2]
+    tr, det = a + c, a * c - b * b
+    disc = math.sqrt(max(tr * tr / 4.0 - det, 0.0))
+    sigma_min = math.sqrt(max(tr / 2.0 - disc, 0.0))
+    lam2 = damping_factor(sigma_min, sigma_threshold, sigma_threshold) ** 2
+    a += lam2
+    c += lam2
+    det = a * c - b * b
+    if det <= 0.0:
+        return np.zeros(3), sigma_min
+    w0, w1 = w
+    v0, v1 = (c * w0 - b * w1) / det, (a * w1 - b * w0) / det
+    return np.array((v0 * r0[0] + v1 * r1[0], v0 * r0[1] + v1 * r1[1], v0 * r0[2] + v1 * r1[2])), sigma_min
 
 
 def saturate(u: np.ndarray, limit: float) -> tuple[np.ndarray, bool, float]:

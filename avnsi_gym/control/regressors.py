@@ -56,17 +56,34 @@ def Y_k(r_dot: np.ndarray, x: np.ndarray, n_k: int = 15) -> np.ndarray:
     return y
 
 
+def Y_k_T_e(r_dot: np.ndarray, x: np.ndarray, e: np.ndarray, n_k: int = 15) -> np.ndarray:
+    """``Y_k(r_dot, x)^T e`` without building ``Y_k`` (the adaptation law's product; n_k entries).
+
+    Every 3-block of ``Y_k`` is a multiple of ``r_dot``, so the product is ``outer(c, r_dot)`` with
+    ``c = [e1, e2, e1, e2, -x.e]`` (n_k = 15) or ``[e1, e2, -x.e]`` (n_k = 9).
+    """
+    e0, e1 = float(e[0]), float(e[1])
+    xe = -(float(x[0]) * e0 + float(x[1]) * e1)
+    if n_k == 15:
+        c = (e0, e1, e0, e1, xe)
+    elif n_k == 9:
+        c = (e0, e1, xe)
+    else:
+        check_n_k(n_k)
+    return np.multiply.outer(c, r_dot).reshape(n_k)
+
+
 def image_jacobian(theta_k: np.ndarray, x: np.ndarray, n_k: int = 15) -> np.ndarray:
     """2x3 depth-independent interaction matrix ``J_s(x)`` built from ``theta_k``."""
-    th = theta_k
+    # J_s = M(x) theta_k.reshape(n_k / 3, 3): each row a combination of 3-blocks of theta_k
+    x0, x1 = float(x[0]), float(x[1])
     if n_k == 15:
-        row3 = th[12:15]
-        return np.stack((th[0:3] + th[6:9] - x[0] * row3, th[3:6] + th[9:12] - x[1] * row3))
-    if n_k == 9:
-        row3 = th[6:9]
-        return np.stack((th[0:3] - x[0] * row3, th[3:6] - x[1] * row3))
-    check_n_k(n_k)
-    raise AssertionError  # unreachable
+        M = ((1.0, 0.0, 1.0, 0.0, -x0), (0.0, 1.0, 0.0, 1.0, -x1))
+    elif n_k == 9:
+        M = ((1.0, 0.0, -x0), (0.0, 1.0, -x1))
+    else:
+        check_n_k(n_k)
+    return np.dot(M, np.reshape(theta_k, (n_k // 3, 3)))
 
 
 def depth(theta_z: np.ndarray, r: np.ndarray) -> float:

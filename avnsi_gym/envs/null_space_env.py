@@ -266,6 +266,8 @@ class NullSpaceEnv(gym.Env):
         else:
             cam = sample_camera(rng, self.camera_config, np.asarray(self.config.target_point_m), r0)
         self.true_camera = cam
+        P = cam.P
+        self._cam_cache = (P[:, :3].copy(), P[:, 3].copy(), cam.position_m, (float(cam.width_px), float(cam.height_px)))
         ccfg = self.controller_config
         tz0, tk0 = sample_initial_estimates(rng, cam, self.camera_config, ccfg.image_scale_px, ccfg.n_k)
         if self.camera_mode == "rendered":
@@ -336,6 +338,11 @@ class NullSpaceEnv(gym.Env):
         raise RuntimeError(f"scenario {spec.name!r}: no layout clear of the robot in {MAX_LAYOUT_DRAWS} draws")
 
     def _validate_action(self, action: Any) -> np.ndarray:
+        if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == (ur5.N_JOINTS,):
+            a = action.astype(np.float64)  # the common case (a policy's float32/64 array): one copy, no wrapping
+            if not np.isfinite(a).all():
+                raise ValueError(f"action must be finite, got {a.tolist()}")
+            return np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
         try:
             raw = np.asarray(action)
         except (TypeError, ValueError):
@@ -351,7 +358,7 @@ class NullSpaceEnv(gym.Env):
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a.tolist()}")
         # float32 round-off of the bounds is tolerated; anything beyond is clipped to the space
-        return np.clip(a, -1.0, 1.0)
+        return np.minimum(np.maximum(a, -1.0), 1.0)
 
     def step(self, action):
         if self.controller is None:
@@ -389,17 +396,19 @@ class NullSpaceEnv(gym.Env):
     # -- pieces ------------------------------------------------------------------------
     def _measure(self, joint_limit_clipped: bool) -> None:
         self._r, normal = self.world.marker_pose()
-        cam = self.true_camera
-        self._depth_true = float(cam.depth(self._r))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_true = cam.project(self._r)
-        if not np.all(np.isfinite(x_true)):  # on the camera's principal plane: there is no image point
-            x_true = cam.center_px.copy()
-        to_cam = cam.position_m - self._r
+        P3, p4, cam_pos, (w_px, h_px) = self._cam_cache
+        u, v, z = (P3 @ self._r + p4).tolist()  # K (R r + t): z is the true depth [m]
+        self._depth_true = z
+        if z != 0.0 and math.isfinite(u / z) and math.isfinite(v / z):
+            x_true = np.array((u / z, v / z))
+        else:  # on the camera's principal plane: there is no image point
+            x_true = np.array((0.5 * w_px, 0.5 * h_px))
+        to_cam = cam_pos - self._r
         self._facing_cos = float(normal @ to_cam) / math.sqrt(float(to_cam @ to_cam))
         self._x_true_px = x_true
         if self.sensor is None:
-            x, self._visible = x_true, bool(self._depth_true > 0 and cam.in_image(x_true))
+            xu, xv = x_true.tolist()
+            x, self._visible = x_true, bool(z > 0 and 0.0 <= xu <= w_px and 0.0 <= xv <= h_px)
         else:
             x, _, self._sensor_info = self.sensor.measure(None)
             self._visible = x is not None
@@ -408,15 +417,15 @@ class NullSpaceEnv(gym.Env):
         elif self._step == 0:  # nothing measured yet: the controller's held value starts at the truth
             self._x_px = x_true
         self._x_d = self.task.target(self._t_s)
-        e = self._x_px - self._x_d
-        self._error_px = math.hypot(e[0], e[1])
+        (xu, xv), (du, dv) = self._x_px.tolist(), self._x_d.tolist()
+        self._error_px = math.hypot(xu - du, xv - dv)
         self.controller.observe(
             self._x_px,
             self._r,
             self._x_d,
             measured=self._visible,
             joint_limit_clipped=joint_limit_clipped,
-            target_in_image=cam.in_image(self._x_d),
+            target_in_image=bool(0.0 <= du <= w_px and 0.0 <= dv <= h_px),
         )
         self._update_safety()
 
@@ -467,28 +476,35 @@ class NullSpaceEnv(gym.Env):
 
     def _observation(self) -> dict[str, np.ndarray]:
         b = OBS_IMAGE_BOUND
-        c = self.true_camera.center_px
-        s = self._scale_px
-        feat = np.clip((self._x_px - c) / s, -b, b)
-        targ = np.clip((self._x_d - c) / s, -b, b)
+        cu, cv = 0.5 * self._cam_cache[3][0], 0.5 * self._cam_cache[3][1]  # the image centre c
+        inv_s = 1.0 / self._scale_px
+        (xu, xv), (du, dv) = self._x_px.tolist(), self._x_d.tolist()
+        fu, fv = min(max((xu - cu) * inv_s, -b), b), min(max((xv - cv) * inv_s, -b), b)
+        tu, tv = min(max((du - cu) * inv_s, -b), b), min(max((dv - cv) * inv_s, -b), b)
         R = self.config.clearance_query_radius_m
         cl = self._clearances
-        # distances are within [-R, R] by construction of the query (penetration deeper than R is clipped)
+        # distances and vectors are within [-R, R] by construction of the query, up to float32 rounding
+        # (clearances beyond R are reported as R; penetration deeper than R is clipped here)
         dist = np.array([cp.distance_m for cp in cl], dtype=np.float32)
-        np.clip(dist, -R, R, out=dist)
+        np.minimum(np.maximum(dist, -R, out=dist), R, out=dist)
         vec = np.array([cp.vector_m for cp in cl], dtype=np.float32)
-        np.clip(vec, -R, R, out=vec)
-        vel = self._obs_zero_velocity.copy()
+        np.minimum(np.maximum(vec, -R, out=vec), R, out=vec)
         if self._velocity_of:
-            vel = np.clip([self._velocity_of.get(cp.obstacle, (0.0, 0.0, 0.0)) for cp in cl], -5.0, 5.0)
+            vel = np.array([self._velocity_of.get(cp.obstacle, (0.0, 0.0, 0.0)) for cp in cl], dtype=np.float32)
+            np.minimum(np.maximum(vel, -5.0, out=vel), 5.0, out=vel)
+        else:
+            vel = self._obs_zero_velocity.copy()
+        q = np.array(self.world._q, dtype=np.float32)
+        lim = np.float32(2 * np.pi)
+        np.minimum(np.maximum(q, -lim, out=q), lim, out=q)  # dynamic mode's limits are soft
         return {
-            "q": np.clip(self.world._q, -2 * np.pi, 2 * np.pi).astype(np.float32),  # dynamic mode's limits are soft
-            "image_error": np.clip(feat - targ, -b, b).astype(np.float32),
-            "feature": feat.astype(np.float32),
-            "target": targ.astype(np.float32),
+            "q": q,
+            "image_error": np.array((min(max(fu - tu, -b), b), min(max(fv - tv, -b), b)), dtype=np.float32),
+            "feature": np.array((fu, fv), dtype=np.float32),
+            "target": np.array((tu, tv), dtype=np.float32),
             "link_obstacle_vector_m": vec,
             "link_obstacle_distance_m": dist,
-            "obstacle_velocity_m_s": np.asarray(vel, dtype=np.float32),
+            "obstacle_velocity_m_s": vel,
         }
 
     def _reward_terms(self, a: np.ndarray) -> dict[str, float]:
@@ -501,7 +517,7 @@ class NullSpaceEnv(gym.Env):
         collision = self._safety.in_collision
         return {
             "task": w.w_task * min(err_px, 5000.0) / 100.0,
-            "effort": w.w_effort * float(np.mean(a * a)),
+            "effort": w.w_effort * float(a @ a) / a.size,
             "clearance": w.w_clearance * shortfall,
             "collision": w.w_collision * float(collision),
         }

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import math
 import os
 import sys
 from dataclasses import dataclass
@@ -170,15 +171,15 @@ class BulletWorld:
 
     def step_kinematic(self, u_rad_s: np.ndarray, dt_s: float) -> bool:
         """``q <- q + dt u`` (exact for q_dot = u), clipped to the joint limits. Returns whether it clipped."""
-        q_new = self._q + dt_s * np.asarray(u_rad_s, dtype=float)
-        clipped = bool((q_new < self.lower_rad).any() or (q_new > self.upper_rad).any())
-        if clipped:
-            q_new = np.clip(q_new, self.lower_rad, self.upper_rad)
-        if not np.isfinite(q_new).all():
+        q_raw = self._q + dt_s * np.asarray(u_rad_s, dtype=float)
+        q_new = np.minimum(np.maximum(q_raw, self.lower_rad), self.upper_rad)  # NaN stays NaN
+        values = q_new.tolist()
+        if not all(map(math.isfinite, values)):
             raise ValueError(f"joint-velocity command must be finite, got {u_rad_s}")
-        self._q_dot = (q_new - self._q) / dt_s
+        clipped = values != q_raw.tolist()
+        self._q_dot = (q_new - self._q) * (1.0 / dt_s)
         self._q = q_new
-        self._reset_joints(self.joint_ids, q_new.reshape(ur5.N_JOINTS, 1).tolist(), self._zero_vel)
+        self._reset_joints(self.joint_ids, [[v] for v in values], self._zero_vel)
         return clipped
 
     def marker_position_m(self) -> np.ndarray:
