@@ -450,6 +450,7 @@ def _ppo_fps(
     import torch
     from gymnasium.wrappers import FlattenObservation
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
 
     threads = torch.get_num_threads()
     env = FlattenObservation(make_env())
@@ -457,6 +458,8 @@ def _ppo_fps(
         if torch_threads is not None:
             torch.set_num_threads(torch_threads)
         model = PPO("MlpPolicy", env, n_steps=n_steps, seed=seed, device="cpu", verbose=0)
+        # SB3's default logger for verbose=0 leaves an empty SB3-<date> folder in the temp dir per call
+        model.set_logger(Logger(folder=None, output_formats=[]))
         t0 = time.perf_counter()
         model.learn(total_timesteps=timesteps)
         return model.num_timesteps / (time.perf_counter() - t0)
