@@ -211,6 +211,10 @@ def _task2_summary(traj: Trajectory, lap_start_s: float) -> dict[str, Any]:
         "saturated_steps": int(traj["saturated"].sum()),
         "cost_steps": int(np.asarray(traj["cost"]).sum()),
         "min_clearance_m": float(np.min(traj["min_clearance_m"])),
+        # the lag of a proportional loop scales with z / z_hat: z_hat multiplies the command
+        "depth_ratio_after_first_lap": float(np.mean(traj["depth_hat_m"][after] / traj["depth_true_m"][after]))
+        if after.any()
+        else None,
         "depth_hat_initial_m": float(traj["depth_hat_m"][0]),
         "depth_hat_final_m": float(traj["depth_hat_m"][-1]),
         "depth_true_final_m": float(traj["depth_true_m"][-1]),
@@ -298,6 +302,17 @@ def _median(values: list[float | None]) -> float | None:
 def _fraction_where(flags: list[bool], where: list[bool]) -> float | None:
     sel = [f for f, w in zip(flags, where, strict=True) if w]
     return float(np.mean(sel)) if sel else None
+
+
+def _corr(rms: list[float | None], ratio: list[float | None]) -> float | None:
+    """Pearson correlation of RMS with z / z_hat over the cameras where both exist (None if < 3)."""
+    pairs = [(a, 1.0 / b) for a, b in zip(rms, ratio, strict=True) if a is not None and b]
+    if len(pairs) < 3:
+        return None
+    x, y = np.array(pairs).T
+    if np.std(x) == 0 or np.std(y) == 0:
+        return None
+    return float(np.corrcoef(x, y)[0, 1])
 
 
 def _max(values: list[float | None]) -> float | None:
@@ -572,6 +587,11 @@ def _aggregate(
         "c_d": meta2["c_d"],
         "target_speed_px_s": float(speed),
         "exact_model_lag_px": float(speed / meta2["K_p"]),
+        "depth_ratio_median": _median([r["depth_ratio_after_first_lap"] for r in t2a]),
+        "depth_ratio_median_no_adapt": _median([r["depth_ratio_after_first_lap"] for r in t2n]),
+        "rms_vs_inverse_depth_ratio_corr": _corr(
+            [r["rms_after_first_lap_px"] for r in t2a], [r["depth_ratio_after_first_lap"] for r in t2a]
+        ),
         "max_null_space_leak_m_s": _max([r["max_null_space_leak_m_s"] for r in t2a]),
         "cost_steps_median": _median([r["cost_steps"] for r in t2a]),
         "cost_steps_no_input_median": _median([r["cost_steps"] for r in t2z]),
@@ -931,6 +951,17 @@ def render_report(r: dict[str, Any]) -> str:
         f" (adaptation lower on {100 * t2['adapt_lower_rms_fraction']:.0f} % of the cameras): the error is the "
         "path-following lag, set by the gain and by the estimated Jacobian and depth (ẑ scales the command). "
     )
+    if t2.get("depth_ratio_median") is not None:
+        corr = t2.get("rms_vs_inverse_depth_ratio_corr")
+        path += (
+            f"After the first lap the median ẑ/z is {_f(t2['depth_ratio_median'], '', 2)} with adaptation and "
+            f"{_f(t2['depth_ratio_median_no_adapt'], '', 2)} without, so the loop gain is about K_p·ẑ/z and the lag "
+            f"about (v/K_p)·z/ẑ = {_f(t2['exact_model_lag_px'] / t2['depth_ratio_median'], 'px')} "
+            + (f"(correlation of RMS with z/ẑ over the cameras: {corr:.2f}). " if corr is not None else ". ")
+            + "ẑ/z is set by the random initial estimate and the first convergence from the start pose (the "
+            "paper's depth law raises ẑ only while the error falls); it barely changes while tracking, so the "
+            "lag after the first lap depends on the camera draw more than on the adaptation during the lap. "
+        )
     nz = t2["no_input_cameras"]
     if t2["input_effect_max_px"] < 0.5:
         path += (
