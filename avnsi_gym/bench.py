@@ -61,6 +61,7 @@ _BUDGET = {
         "ppo_timesteps": 2048,
         "rendered_steps": 150,
         "rendered_full_steps": 8,
+        "vec_steps": 1500,
     },
     "tiny": {
         "env_steps": 150,
@@ -70,6 +71,7 @@ _BUDGET = {
         "ppo_timesteps": 64,
         "rendered_steps": 10,
         "rendered_full_steps": 2,
+        "vec_steps": 20,
     },
 }
 
@@ -106,10 +108,22 @@ FIGURES: tuple[tuple[str, str, str], ...] = (
     ("ppo_fps", "fps", "SB3 PPO training, our env (kinematic, empty)"),
     ("ppo_fps_panda_reach", "fps", "SB3 PPO training, PandaReach-v3"),
     ("ppo_fps_over_panda_reach_ratio", "x", "PPO fps ours / PandaReach-v3"),
+    ("vec_dummy1_steps_per_s", "steps/s", "SB3 DummyVecEnv, 1 env, kinematic, empty (env steps)"),
+    ("vec_subproc2_steps_per_s", "steps/s", "SB3 SubprocVecEnv, 2 workers, kinematic, empty (env steps)"),
+    ("vec_subproc2_over_dummy1_ratio", "x", "SubprocVecEnv(2) / DummyVecEnv(1) env steps/s"),
     ("rendered_roi_steps_per_s", "steps/s", "env step, rendered camera, ROI"),
     ("rendered_full_steps_per_s", "steps/s", "env step, rendered camera, full frame"),
 )
 FIGURE_KEYS = tuple(k for k, _, _ in FIGURES)
+#: figures timed by wall clock only (torch threads or worker processes are not this thread's CPU time)
+WALL_ONLY_KEYS = (
+    "ppo_fps",
+    "ppo_fps_panda_reach",
+    "ppo_fps_over_panda_reach_ratio",
+    "vec_dummy1_steps_per_s",
+    "vec_subproc2_steps_per_s",
+    "vec_subproc2_over_dummy1_ratio",
+)
 #: figures that are None when panda_gym is missing
 PANDA_KEYS = (
     "panda_reach_steps_per_s",
@@ -468,6 +482,30 @@ def _ppo_fps(
         env.close()
 
 
+def _vec_steps_per_s(n_envs: int, steps: int, seed: int) -> float:
+    """Env steps per wall second (summed over the envs) of an SB3 vec env stepping random actions.
+
+    ``n_envs == 1``: ``DummyVecEnv`` (in-process); otherwise ``SubprocVecEnv`` with ``forkserver`` workers.
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    fns = [_make_ours] * n_envs
+    venv = DummyVecEnv(fns) if n_envs == 1 else SubprocVecEnv(fns, start_method="forkserver")
+    try:
+        venv.seed(seed)
+        venv.reset()
+        rng = np.random.default_rng(seed)
+        actions = rng.uniform(-1.0, 1.0, (steps, n_envs, 6)).astype(np.float32)
+        for a in actions[: max(steps // 10, 1)]:  # warm-up, untimed
+            venv.step(a)
+        t0 = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        return steps * n_envs / (time.perf_counter() - t0)
+    finally:
+        venv.close()
+
+
 # -- the run ---------------------------------------------------------------------------------
 def run_bench(
     repeats: int = 5, budget: str = "full", progress: bool = False, torch_threads: int | None = 1
@@ -482,8 +520,9 @@ def run_bench(
     always; ``panda_reach_note`` and ``rendered_note`` say why). ``range[key]`` is
     ``{"min", "max", "n"}`` (None with the figure). ``cpu_time[key]`` is the same median computed from
     this thread's CPU time instead of wall time (less sensitive to other processes on the machine, but
-    a VM's vCPU descheduled by its host still counts; None for the PPO figures, whose torch threads it
-    would not count). The ratios are paired per repeat, so they survive a machine's speed drifting.
+    a VM's vCPU descheduled by its host still counts; None for the PPO and vec-env figures, whose torch
+    threads or worker processes it would not count). The ratios are paired per repeat, so they survive a
+    machine's speed drifting.
     """
     if budget not in BUDGETS:
         raise ValueError(f"unknown budget {budget!r}; available: {', '.join(BUDGETS)}")
@@ -563,6 +602,13 @@ def run_bench(
                     for scen in SCENARIOS:
                         tag = _tag(mode, scen)
                         add(f"{tag}_over_panda_reach_ratio", ratio(f"{tag}_steps_per_s", "panda_reach_steps_per_s"))
+            say(f"repeat {rep + 1}/{repeats}: vec envs")
+            with _quiet_c_stdout():  # wall time only: the workers' CPU time is not this thread's
+                wall["vec_dummy1_steps_per_s"].append(_vec_steps_per_s(1, b["vec_steps"], seed))
+                wall["vec_subproc2_steps_per_s"].append(_vec_steps_per_s(2, b["vec_steps"], seed))
+            wall["vec_subproc2_over_dummy1_ratio"].append(
+                wall["vec_subproc2_steps_per_s"][-1] / wall["vec_dummy1_steps_per_s"][-1]
+            )
             say(f"repeat {rep + 1}/{repeats}: PPO")
             ppo_args = (b["ppo_n_steps"], b["ppo_timesteps"], seed, torch_threads)
             wall["ppo_fps"].append(_ppo_fps(_make_ours, *ppo_args))

@@ -47,7 +47,7 @@ def test_tiny_run_has_every_figure_positive_or_documented_none(tiny):
         r = tiny["range"][key]
         assert r["n"] == 1 and 0 < r["min"] <= v <= r["max"], (key, r)
         c = tiny["cpu_time"][key]
-        assert (c is None) if key.startswith("ppo_") else (math.isfinite(c) and c > 0), (key, c)
+        assert (c is None) if key in bench.WALL_ONLY_KEYS else (math.isfinite(c) and c > 0), (key, c)
     for key in bench.RENDERED_KEYS:  # the rendered camera: ROI is cheaper than the full frame
         assert tiny[key] > 0
     assert tiny["rendered_roi_steps_per_s"] > tiny["rendered_full_steps_per_s"]
