@@ -59,6 +59,7 @@ LINK_CAPSULE_RADIUS_M = np.array([0.085, 0.091, 0.078, 0.068, 0.068, 0.054])
 #: link pairs three or more apart in the chain (self-collision candidates), as indices 0..5
 SELF_PAIRS = tuple((i, j) for i in range(ur5.N_JOINTS) for j in range(i + 3, ur5.N_JOINTS))
 #: no point of the arm is farther than this from any joint axis, so a joint move of dq moves it <= dq * this [m]
+_MAX_EFFORT_LIST = ur5.MAX_JOINT_EFFORT_NM.tolist()  #: motor force limits [N m], as PyBullet takes them
 ARM_LEVER_M = 1.0
 _SAMPLES = np.linspace(0.0, 1.0, 6)
 _PAIR_I = np.array([i for i, _ in SELF_PAIRS])
@@ -381,14 +382,15 @@ class BulletWorld:
             self.joint_ids,
             c.VELOCITY_CONTROL,
             targetVelocities=np.asarray(u_rad_s, dtype=float).tolist(),
-            forces=ur5.MAX_JOINT_EFFORT_NM.tolist(),
+            forces=_MAX_EFFORT_LIST,
         )
         for _ in range(substeps):
             self._step_sim()
         states = c.getJointStates(self.robot_id, self.joint_ids)
-        self._q = np.array([s[0] for s in states])
-        self._q_dot = np.array([s[1] for s in states])
-        return bool(np.any(self._q <= self.lower_rad + 1e-6) or np.any(self._q >= self.upper_rad - 1e-6))
+        qv = np.array([s[:2] for s in states])
+        self._q = qv[:, 0].copy()
+        self._q_dot = qv[:, 1].copy()
+        return bool(((self._q <= self.lower_rad + 1e-6) | (self._q >= self.upper_rad - 1e-6)).any())
 
     # -- rendering -------------------------------------------------------------------
     def render_third_person(
