@@ -84,6 +84,8 @@ class ResidualSection:
 
     base: str = "none"
     scale: float = field(1.0, lo=0.0, hi=2.0)
+    #: the base operator's config (``configs/operators/<name>.yaml`` or a path); "" = its default
+    base_config: str = ""
 
     def validate(self) -> None:
         if self.base not in RESIDUAL_BASES:
@@ -242,7 +244,8 @@ def make_env_fn(cfg: LoadedConfig, entry: ScenarioEntry, rank: int, max_episode_
             env = gym.make(env_id, **kwargs)
         env = FlattenObservation(env)
         if cfg.train.residual.base != "none":
-            env = ResidualWrapper(env, base=cfg.train.residual.base, scale=cfg.train.residual.scale)
+            res = cfg.train.residual
+            env = ResidualWrapper(env, base=res.base, scale=res.scale, base_config=res.base_config or None)
         filename = None if monitor_dir is None else str(Path(monitor_dir) / f"env{rank}")
         return Monitor(env, filename=filename)
 
@@ -502,6 +505,7 @@ def run_training(config_path: str | Path, out_dir: str | Path, resume: bool = Fa
         "algo": tc.algo,
         "residual_base": tc.residual.base,
         "residual_scale": tc.residual.scale,
+        "residual_base_config": tc.residual.base_config or None,
         "vecnormalize": vn is not None,
         "env_id": tc.env_id,
     }

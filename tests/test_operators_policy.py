@@ -81,6 +81,29 @@ def test_without_a_path_the_shipped_agent_is_loaded(env):
     assert a.shape == (6,) and a.dtype == np.float32 and np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0)
 
 
+def test_shipped_agent_acts_on_the_base_it_was_trained_with(env):
+    """The shipped residual agent was trained on the static repulsive field (no look-ahead): its base says so."""
+    op = make_operator("policy", env)
+    assert op.residual_base == "repulsive" and op.residual_base_config == "repulsive_static"
+    assert op.base.config.anticipation_s == 0.0
+    from avnsi_gym.operators.repulsive import RepulsiveOperator
+
+    assert RepulsiveOperator(env).config.anticipation_s > 0.0  # while the operator's default looks ahead
+
+
+def test_residual_base_config_reaches_the_base_and_bad_names_fail(env):
+    from avnsi_gym.operators.policy import ResidualWrapper
+
+    flat = FlattenObservation(gym.make(ENV_ID))
+    try:
+        assert ResidualWrapper(flat, base_config="repulsive_static").base.config.anticipation_s == 0.0
+        assert ResidualWrapper(flat).base.config.anticipation_s > 0.0
+        with pytest.raises(ValueError, match="no_such_config"):
+            ResidualWrapper(flat, base_config="no_such_config")
+    finally:
+        flat.close()
+
+
 def test_missing_file_names_the_path(env, tmp_path):
     missing = tmp_path / "nope.zip"
     with pytest.raises(ValueError, match="nope.zip"):

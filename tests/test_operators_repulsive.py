@@ -100,3 +100,88 @@ def test_self_repulsion_pushes_close_links_apart():
         assert world.self_collision_distance_m(0.1) > before
     finally:
         env.close()
+
+
+def _probe_env(velocity_m_s):
+    """No task motion yet (t = 0), a small ball 0.17 m beside the forearm of the start pose, moving at velocity_m_s."""
+    v = np.asarray(velocity_m_s, dtype=float)
+    scenario = {
+        "name": "probe",
+        "obstacles": [
+            {
+                "name": "ball",
+                "shape": "sphere",
+                "radius_m": 0.03,
+                "position_m": [-0.34, 0.25, 0.43],
+                "body_region": "hand",
+                "motion": {"times_s": [0.0, 10.0], "offsets_m": [[0.0, 0.0, 0.0], (10.0 * v).tolist()]},
+            }
+        ],
+    }
+    env = gym.make("avnsi_gym/NullSpaceReach-v0", scenario=scenario)
+    obs, info = env.reset(seed=0)
+    return env, info
+
+
+def _intent(env, info, **overrides):
+    op = make_operator("repulsive", env, overrides={"filter_tau_s": 0.0, "nominal_gain_1_s": 0.0, **overrides})
+    op.reset(0)
+    return op.intent_rad_s(info)
+
+
+def test_approach_pushes_keeps_only_links_the_obstacle_approaches():
+    from types import SimpleNamespace as P
+
+    from avnsi_gym.operators.repulsive import approach_pushes
+
+    now = {0: P(link=0, distance_m=0.20), 1: P(link=1, distance_m=0.10)}
+    predicted = [
+        {0: P(link=0, distance_m=0.15), 1: P(link=1, distance_m=0.12)},
+        {0: P(link=0, distance_m=0.05), 1: P(link=1, distance_m=0.18), 2: P(link=2, distance_m=0.25)},
+    ]
+    out = approach_pushes(now, predicted)
+    assert set(out) == {0, 2}  # link 1: the obstacle recedes from it
+    assert out[0].distance_m == 0.05  # the nearest predicted position
+    assert out[2].distance_m == 0.25  # out of range now, in range later
+
+
+def test_an_approaching_obstacle_gets_a_stronger_push_than_a_receding_one_at_equal_distance():
+    approach, info_a = _probe_env([0.0, -0.1, 0.0])  # toward the forearm
+    recede, info_r = _probe_env([0.0, 0.1, 0.0])  # away from it, same place
+    try:
+        ca = min(approach.unwrapped.clearances, key=lambda cp: cp.distance_m)
+        cr = min(recede.unwrapped.clearances, key=lambda cp: cp.distance_m)
+        assert ca.distance_m == pytest.approx(cr.distance_m) and 0.05 < ca.distance_m < 0.25
+        d_approach = _intent(approach, info_a)
+        d_recede = _intent(recede, info_r)
+        # without anticipation both get the same static push; a receding obstacle adds nothing to it
+        d_static = _intent(approach, info_a, anticipation_s=0.0)
+        np.testing.assert_allclose(_intent(recede, info_r, anticipation_s=0.0), d_static, atol=1e-12)
+        np.testing.assert_allclose(d_recede, d_static, atol=1e-12)
+        assert np.linalg.norm(d_approach) > 2.0 * np.linalg.norm(d_recede) > 0.0
+        # the push keeps the task: it lies in the null space of the flange point's Jacobian
+        J = approach.unwrapped.world.marker_jacobian()
+        assert np.linalg.norm(J @ d_approach) < 1e-9 * max(1.0, np.linalg.norm(d_approach))
+        # the predicted-position queries put the ball back where the env had it, at the same velocity
+        o = approach.unwrapped.obstacles[0]
+        c = approach.unwrapped.world.client
+        np.testing.assert_allclose(c.getBasePositionAndOrientation(o.body_id)[0], o.position(0.0), atol=1e-12)
+        np.testing.assert_allclose(c.getBaseVelocity(o.body_id)[0], o.velocity(0.0), atol=1e-12)
+    finally:
+        approach.close()
+        recede.close()
+
+
+def test_anticipation_changes_nothing_without_moving_obstacles():
+    env = gym.make("avnsi_gym/NullSpaceReach-v0", scenario="clutter", scenario_split="heldout")
+    try:
+        obs, info = env.reset(seed=3)
+        assert env.unwrapped.obstacles and not any(o.moving for o in env.unwrapped.obstacles)
+        on = make_operator("repulsive", env)
+        off = make_operator("repulsive", env, overrides={"anticipation_s": 0.0})
+        for _ in range(150):
+            a_on, a_off = on.act(obs, info), off.act(obs, info)
+            np.testing.assert_array_equal(a_on, a_off)
+            obs, _, _, _, info = env.step(a_on)
+    finally:
+        env.close()

@@ -17,6 +17,7 @@ torch_threads: 1
 residual:
   base: repulsive
   scale: 0.3
+  base_config: repulsive_static   # the static field the shipped agent was trained on; "" = repulsive.yaml (look-ahead)
 scenarios:                # cycled across the n_envs envs
   - {scenario: clutter, scenario_split: train}
   - {scenario: moving_human, scenario_split: train}

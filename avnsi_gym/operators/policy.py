@@ -20,6 +20,8 @@ the source tree's ``agents``).
 **Residual agents** (``residual_base="repulsive"``, ``residual_scale=s``): the policy sees the flattened
 observation followed by the ``repulsive`` operator's action ``a_r`` and the intent is
 ``clip(a_r + s * a, -1, 1)``; :class:`ResidualWrapper` does the same around an env for training.
+``residual_base_config`` (``agent.json``'s key of the same name) names the base's operator config, so an
+agent acts on the base it was trained with (the shipped agent: ``repulsive_static``).
 
 stable-baselines3 (and torch) are imported when the operator is built, not when
 ``avnsi_gym`` is imported.
@@ -52,14 +54,16 @@ def default_agent_dir(name: str = DEFAULT_AGENT) -> Path:
     return installed if installed.is_dir() else _PACKAGE_DIR.parent / "agents" / name
 
 
-def _base_operator(env: Any, base: str):
+def _base_operator(env: Any, base: str, base_config: str | None = None):
+    """The residual's base operator; ``base_config`` names its config (``configs/operators/<name>.yaml`` or a
+    path; None = the operator's default)."""
     if base not in RESIDUAL_BASES:
         raise ValueError(f"unknown residual base {base!r}; available: {', '.join(RESIDUAL_BASES)}")
     if base == "none":
         return None
     from avnsi_gym.operators.repulsive import RepulsiveOperator
 
-    return RepulsiveOperator(env)
+    return RepulsiveOperator(env) if base_config is None else RepulsiveOperator(env, config=base_config)
 
 
 class ResidualWrapper(gym.Wrapper):
@@ -69,11 +73,11 @@ class ResidualWrapper(gym.Wrapper):
     action ``a`` in [-1, 1]^6; the env receives ``clip(a_r + scale * a, -1, 1)``.
     """
 
-    def __init__(self, env: gym.Env, base: str = "repulsive", scale: float = 0.3):
+    def __init__(self, env: gym.Env, base: str = "repulsive", scale: float = 0.3, base_config: str | None = None):
         super().__init__(env)
         if not isinstance(env.observation_space, spaces.Box) or len(env.observation_space.shape) != 1:
             raise ValueError("ResidualWrapper needs a flat Box observation (wrap in FlattenObservation first)")
-        self.base = _base_operator(env, base)
+        self.base = _base_operator(env, base, base_config)
         self.scale = float(scale)
         lo = np.concatenate([env.observation_space.low, -np.ones(ur5.N_JOINTS)]).astype(np.float32)
         hi = np.concatenate([env.observation_space.high, np.ones(ur5.N_JOINTS)]).astype(np.float32)
@@ -176,6 +180,7 @@ class PolicyOperator:
         device: str = "cpu",
         residual_base: str | None = None,
         residual_scale: float | None = None,
+        residual_base_config: str | None = None,
     ):
         agent: dict[str, Any] = {}
         if path is None:
@@ -203,8 +208,11 @@ class PolicyOperator:
         self.env_obs_space = env.unwrapped.observation_space
         base = residual_base if residual_base is not None else agent.get("residual_base", "none")
         self.residual_scale = float(residual_scale if residual_scale is not None else agent.get("residual_scale", 1.0))
-        self.base = _base_operator(env, base)
+        # the base's config as trained (agents from before the field existed used the default then)
+        base_config = residual_base_config if residual_base_config is not None else agent.get("residual_base_config")
+        self.base = _base_operator(env, base, base_config)
         self.residual_base = base
+        self.residual_base_config = base_config
         p = _resolve(path, "policy model")
         import stable_baselines3  # heavy (torch): only when a policy is used
 

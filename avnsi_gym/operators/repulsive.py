@@ -8,6 +8,19 @@ and never opposes it); the links' intents are summed and the whole vector is sca
 Links three or more apart in the chain repel each other the same way within ``self_influence_m``.
 The arm is pulled back toward a nominal posture, fading in as the pushes fade out, and the intent
 is smoothed by a first-order filter (a human does not chatter).
+
+**Anticipation of moving obstacles** (``anticipation_s > 0``): a scripted moving obstacle (a sweeping
+forearm) is extrapolated at its current velocity to ``anticipation_samples`` times up to
+``anticipation_s`` ahead; for each link, the nearest of those predicted positions (within
+``anticipation_influence_m``) pushes the link away from it with the same quadratic profile
+(``anticipation_push_speed_m_s`` at contact), through the same ``(J_l N)^+``. Only links the obstacle
+is approaching are pushed (a predicted distance below the link's present distance to that obstacle): a
+receding or a static obstacle adds nothing, so scenes without moving obstacles get exactly the static
+field. The predicted normals point away from the obstacle's path, so the link dodges out of the path
+instead of trying to outrun the obstacle along it (which the null space rarely allows: the image task
+fixes the flange point r). The queries place the scripted obstacle's body at the predicted positions
+(``BulletWorld.move_obstacle``) and put it back at its present position and velocity before ``act``
+returns; the env re-places scripted obstacles at every step anyway.
 """
 
 from __future__ import annotations
@@ -37,10 +50,46 @@ class RepulsiveConfig:
     filter_tau_s: float = field(0.2, lo=0.0, hi=100.0)
     #: links three or more apart in the chain push each other away within this distance [m]; 0 = off
     self_influence_m: float = field(0.08, lo=0.0, hi=1.0)
+    #: look-ahead for moving obstacles [s]: their positions are extrapolated this far at their present velocity;
+    #: 0 = off (the static field alone)
+    anticipation_s: float = field(3.0, lo=0.0, hi=30.0)
+    #: predicted positions sampled evenly in (0, anticipation_s]
+    anticipation_samples: int = field(6, lo=1, hi=50)
+    #: distance to a predicted obstacle position at which a link starts to be pushed [m]
+    anticipation_influence_m: float = field(0.3, lo=1e-3, hi=5.0)
+    #: push at (predicted) contact [m/s]
+    anticipation_push_speed_m_s: float = field(0.6, lo=0.0, hi=10.0)
 
     def validate(self) -> None:
         if self.nominal not in ("converged", "start"):
             raise ConfigError(f"key 'nominal' must be 'converged' or 'start', got {self.nominal!r}")
+
+
+def nearest_per_link(pairs) -> dict[int, Any]:
+    """The nearest of ``pairs`` (objects with ``link`` and ``distance_m``) for each link."""
+    best: dict[int, Any] = {}
+    for sp in pairs:
+        if sp.link not in best or sp.distance_m < best[sp.link].distance_m:
+            best[sp.link] = sp
+    return best
+
+
+def approach_pushes(current: dict[int, Any], predicted: list[dict[int, Any]]) -> dict[int, Any]:
+    """Per link, the nearest predicted pair that is nearer than the link's present one to the same obstacle.
+
+    ``current`` maps a link to its present closest pair with the obstacle (absent: out of range), ``predicted``
+    holds one such map per predicted obstacle position; pairs have ``distance_m``. A link the obstacle
+    recedes from (every predicted pair at least as far as the present one) gets nothing.
+    """
+    out: dict[int, Any] = {}
+    for pairs in predicted:
+        for link, sp in pairs.items():
+            now = current.get(link)
+            if now is not None and sp.distance_m >= now.distance_m:
+                continue
+            if link not in out or sp.distance_m < out[link].distance_m:
+                out[link] = sp
+    return out
 
 
 def push_speed(distance_m: float, influence_m: float, speed_m_s: float) -> float:
@@ -70,6 +119,33 @@ class RepulsiveOperator:
         self.q_nominal: np.ndarray | None = None
         self._d_filtered = np.zeros(ur5.N_JOINTS)
 
+    def anticipated_pairs(self) -> list[Any]:
+        """The links' closest pairs with predicted positions of approaching moving obstacles (see the module doc)."""
+        cfg = self.config
+        if cfg.anticipation_s <= 0.0:
+            return []
+        env, world = self.env, self.env.world
+        t = env.t_s
+        radius = cfg.anticipation_influence_m
+        out: list[Any] = []
+        for o in env.obstacles:
+            if not o.moving:
+                continue
+            v = o.velocity(t)
+            if float(v @ v) <= 0.0:
+                continue
+            p = o.position(t)
+            try:
+                current = nearest_per_link(world.closest_points(radius, [o.body_id]))
+                predicted = []
+                for k in range(1, cfg.anticipation_samples + 1):
+                    world.move_obstacle(o.body_id, p + v * (cfg.anticipation_s * k / cfg.anticipation_samples), v)
+                    predicted.append(nearest_per_link(world.closest_points(radius, [o.body_id])))
+            finally:
+                world.move_obstacle(o.body_id, p, v)  # back where the env put it
+            out.extend(approach_pushes(current, predicted).values())
+        return out
+
     def intent_rad_s(self, info: dict[str, Any]) -> np.ndarray:
         cfg, world = self.config, self.env.world
         q = np.asarray(info["q"], dtype=float)
@@ -85,6 +161,13 @@ class RepulsiveOperator:
             proximity = max(proximity, v / max(cfg.push_speed_m_s, 1e-12))
             J = world.link_point_jacobian(cp.link, cp.point_on_link_m)
             d += damped_pinv(J @ N, cfg.pinv_damping_m) @ (v * cp.normal)
+        for sp in self.anticipated_pairs():  # approaching moving obstacles, where they will be
+            v = push_speed(sp.distance_m, cfg.anticipation_influence_m, cfg.anticipation_push_speed_m_s)
+            if v <= 0.0:
+                continue
+            proximity = max(proximity, v / max(cfg.anticipation_push_speed_m_s, 1e-12))
+            J = world.link_point_jacobian(sp.link, sp.point_on_link_m)
+            d += damped_pinv(J @ N, cfg.pinv_damping_m) @ (v * sp.normal)
         if cfg.self_influence_m > 0:  # the distal link of a close pair is pushed away from the proximal one
             for sp in world.self_pairs(cfg.self_influence_m):
                 v = push_speed(sp.distance_m, cfg.self_influence_m, cfg.push_speed_m_s)

@@ -16,6 +16,7 @@ torch_threads: 1
 residual:
   base: repulsive
   scale: 0.3
+  base_config: ""                 # repulsive.yaml (with the look-ahead for moving obstacles)
 scenarios:
   - {scenario: clutter, scenario_split: train}
   - {scenario: moving_human, scenario_split: train}
