@@ -118,9 +118,35 @@ class ClutterSpec:
     min_start_clearance_m: float = field(0.08, lo=0.0, hi=2.0)
 
 
+def _check_box(low: list[float], high: list[float], name: str) -> None:
+    if any(lo > hi for lo, hi in zip(low, high, strict=True)):
+        raise ConfigError(f"'{name}_low_m' must not lie above '{name}_high_m' on any axis")
+
+
+@dataclass(frozen=True)
+class SweepPath:
+    """Where a sweep starts and ends (each drawn uniformly in a box) and when it moves."""
+
+    start_low_m: list[float] = field([-0.9, -0.9, 0.3], lo=-5.0, hi=5.0, length=3)
+    start_high_m: list[float] = field([-0.1, -0.6, 0.7], lo=-5.0, hi=5.0, length=3)
+    end_low_m: list[float] = field([-0.9, 0.6, 0.3], lo=-5.0, hi=5.0, length=3)
+    end_high_m: list[float] = field([-0.1, 0.9, 0.7], lo=-5.0, hi=5.0, length=3)
+    window_s: list[float] = field([6.0, 20.0], lo=0.0, hi=1e6, length=2)
+
+    def validate(self) -> None:
+        _check_box(self.start_low_m, self.start_high_m, "start")
+        _check_box(self.end_low_m, self.end_high_m, "end")
+        if self.window_s[0] >= self.window_s[1]:
+            raise ConfigError("'window_s' must be [start, end] with start < end")
+
+
 @dataclass(frozen=True)
 class SweepSpec:
-    """A capsule (a forearm) sweeping through the workspace between two drawn points."""
+    """A capsule (a forearm) sweeping through the workspace between two drawn points.
+
+    The top-level path keys are the train split's; ``heldout`` is the held-out split's path (disjoint from
+    train's, e.g. the opposite direction). Without it both splits draw from the same distribution.
+    """
 
     radius_m: float = field(0.045, lo=0.005, hi=0.5)
     length_m: float = field(0.25, lo=0.0, hi=2.0)
@@ -130,6 +156,18 @@ class SweepSpec:
     end_high_m: list[float] = field([-0.1, -0.6, 0.7], lo=-5.0, hi=5.0, length=3)
     window_s: list[float] = field([6.0, 20.0], lo=0.0, hi=1e6, length=2)
     body_region: str = "lower_arm"
+    heldout: SweepPath | None = None
+
+    def validate(self) -> None:
+        SweepPath(self.start_low_m, self.start_high_m, self.end_low_m, self.end_high_m, self.window_s).validate()
+        if self.body_region not in BODY_REGIONS:
+            raise ConfigError(f"key 'body_region' must be one of {', '.join(BODY_REGIONS)}, got {self.body_region!r}")
+
+    def path(self, split: str) -> SweepPath:
+        """The path distribution of ``split`` ("train" or "heldout")."""
+        if split == "heldout" and self.heldout is not None:
+            return self.heldout
+        return SweepPath(self.start_low_m, self.start_high_m, self.end_low_m, self.end_high_m, self.window_s)
 
 
 @dataclass(frozen=True)
@@ -227,10 +265,11 @@ def _draw_clutter(rng: np.random.Generator, split: ClutterSplit) -> list[Obstacl
     return out
 
 
-def _draw_sweep(rng: np.random.Generator, sweep: SweepSpec) -> ObstacleSpec:
-    a = rng.uniform(sweep.start_low_m, sweep.start_high_m)
-    b = rng.uniform(sweep.end_low_m, sweep.end_high_m)
-    t0, t1 = sweep.window_s
+def _draw_sweep(rng: np.random.Generator, sweep: SweepSpec, split: str) -> ObstacleSpec:
+    path = sweep.path(split)
+    a = rng.uniform(path.start_low_m, path.start_high_m)
+    b = rng.uniform(path.end_low_m, path.end_high_m)
+    t0, t1 = path.window_s
     motion = MotionSpec(times_s=[t0, t1], offsets_m=[[0.0, 0.0, 0.0], (b - a).tolist()])
     # capsule axis along the sweep direction's horizontal normal, like a forearm held across the path
     d = b - a
@@ -259,7 +298,7 @@ def draw_layout(
     if spec.clutter is not None:
         obstacles += _draw_clutter(rng, getattr(spec.clutter, split))
     if spec.sweep is not None:
-        obstacles.append(_draw_sweep(rng, spec.sweep))
+        obstacles.append(_draw_sweep(rng, spec.sweep, split))
     q = None
     if spec.q_start_low_rad is not None:
         q = rng.uniform(spec.q_start_low_rad, spec.q_start_high_rad)

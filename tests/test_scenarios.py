@@ -53,10 +53,31 @@ def test_heldout_layouts_never_come_from_the_train_distribution():
             assert not spec.clutter.heldout.contains(np.array(o.position_m))
 
 
+def test_moving_human_splits_sweep_in_opposite_directions():
+    """Every randomised shipped scenario has disjoint splits: the held-out forearm crosses the other way."""
+    spec = load_scenario("moving_human")
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        (train,), _ = draw_layout(spec, rng, "train")
+        (held,), _ = draw_layout(spec, rng, "heldout")
+        dy_train = train.motion.offsets_m[-1][1]
+        dy_held = held.motion.offsets_m[-1][1]
+        assert train.position_m[1] >= 0.75 and dy_train < -1.4  # starts left, ends right
+        assert held.position_m[1] <= -0.75 and dy_held > 1.4  # starts right, ends left
+    # without a held-out path both splits draw the same distribution (same rng -> same layout)
+    plain = load_scenario({"name": "plain", "sweep": {}})
+    a, _ = draw_layout(plain, np.random.default_rng(1), "train")
+    b, _ = draw_layout(plain, np.random.default_rng(1), "heldout")
+    assert a == b
+
+
 @pytest.mark.parametrize(
     "text, match",
     [
         ("name: x\nobstacles:\n  - {shape: box, colour: red}\n", r"unknown key 'obstacles\[0\]\.colour'"),
+        ("name: x\nsweep: {window_s: [20.0, 6.0]}\n", "window_s"),
+        ("name: x\nsweep: {heldout: {start_low_m: [0, 0, 1], start_high_m: [1, 1, 0]}}\n", "start_low_m"),
+        ("name: x\nsweep: {heldout: {speed: 1}}\n", r"unknown key 'sweep\.heldout\.speed'"),
         ("name: x\nobstacles:\n  - {shape: blob}\n", "shape"),
         ("name: x\nobstacles:\n  - {shape: sphere, radius_m: -1}\n", r"radius_m.*out of range"),
         ("name: x\nsplit: test\n", "split"),
