@@ -71,3 +71,34 @@ def test_rgb_array_views():
         assert img.dtype == np.uint8 and img.shape[0] == 360 and img.shape[1] > 480
     finally:
         env.close()
+
+
+def _paper_task1_errors(ticks, sensor=None):
+    from avnsi_gym.operators import make_operator
+
+    env = gym.make("avnsi_gym/NullSpaceReach-v0", camera_mode="rendered", sensor=sensor)
+    try:
+        obs, info = env.reset(seed=0)
+        op = make_operator("paper", env)
+        errs = []
+        for _ in range(ticks):
+            obs, _, _, _, info = env.step(op.act(obs, info))
+            if info["feature_visible"]:
+                errs.append((np.linalg.norm(info["x_px"] - info["x_true_px"]), info["marker_facing_cos"]))
+        return np.array(errs)
+    finally:
+        env.close()
+
+
+def test_paper_input_grazing_views_keep_the_face_offset_correction_right():
+    """Issue #8 regression: the paper's null-space input turns the plate to grazing views (facing cosine
+    ~0.1-0.2 near t = 7.5 s). There IPPE's best pose was often the mirror image, and the correction from
+    the printed centre to r (2 mm behind it) went the wrong way: 3.8 px errors. The plate's orientation from
+    the kinematics now picks the pose; undecidable frames would be dropped, not measured wrong."""
+    errs = _paper_task1_errors(240)
+    grazing = errs[errs[:, 1] < 0.2]
+    assert len(grazing) >= 10  # the episode reaches the views that failed
+    assert np.max(errs[:, 0]) <= 1.5 and np.median(errs[:, 0]) <= 0.5
+    # the image-only choice of the pose (the previous behaviour) on the same ticks: the cause
+    old = _paper_task1_errors(240, sensor={"pose_from_kinematics": False, "pose_ratio_min": 1.0})
+    assert np.max(old[:, 0]) > 3.0

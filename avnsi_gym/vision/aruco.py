@@ -137,6 +137,10 @@ def normal_offset_shift_px(corners_px: np.ndarray, K: np.ndarray, marker_side_m:
     The marker pose comes from the four corners (``cv2.SOLVEPNP_IPPE_SQUARE`` on normalised coordinates,
     so a skewed ``K`` is handled); both points are projected with ``K``. Used to report the feature point
     that sits a plate thickness behind the printed face (the flange origin) instead of the face centre.
+
+    Image only: it takes the best-reprojecting of IPPE's two poses, which at grazing views is often the
+    mirror image (the correction then goes the wrong way, ~2x its size). The sensor resolves that
+    ambiguity with the plate's known orientation instead (:mod:`avnsi_gym.vision.pose`).
     """
     K = np.asarray(K, dtype=float)
     c = np.asarray(corners_px, dtype=float).reshape(4, 2)

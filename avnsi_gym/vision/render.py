@@ -28,6 +28,7 @@ from avnsi_gym.config import ConfigError, field
 from avnsi_gym.resources import assets_dir
 from avnsi_gym.vision import aruco
 from avnsi_gym.vision.faults import FaultConfig, FaultInjector
+from avnsi_gym.vision.pose import PoseAmbiguityResolver, ambiguity_ratio, offset_shift_px, square_pose_candidates
 
 #: (a, b) added to (u, v) before the NDC mapping; see the module docstring
 PIXEL_SHIFT = (0.0, 1.0)
@@ -144,7 +145,9 @@ class MarkerPlate:
     (2 mm), seats the plate's back on the flange end cap (``z = 0`` of ``marker_link``), so the printed
     centre is ``r + 2 mm n``: a face closer than about 1 mm to the coplanar cap loses the depth test to it
     in TinyRenderer (0.5 mm did). The sensor reports the point ``face_offset_m`` behind the printed
-    centre, i.e. ``r`` (``SensorConfig.correct_face_offset``).
+    centre, i.e. ``r`` (``SensorConfig.correct_face_offset``); where that point is in the image depends on
+    the plate's pose, which the sensor estimates (``avnsi_gym.vision.pose``), resolving the grazing-view
+    ambiguity with the plate's world orientation (:attr:`rotation`, the robot's forward kinematics).
     """
 
     def __init__(self, client, body_id: int, robot_id: int, link: int, mount_pos, mount_orn, face_offset_m: float):
@@ -195,6 +198,11 @@ class MarkerPlate:
         return self._pos.copy()
 
     @property
+    def rotation(self) -> np.ndarray:
+        """World rotation of the mount frame (x right, y up on the printed marker, z its normal), last ``sync()``."""
+        return self._R.copy()
+
+    @property
     def normal(self) -> np.ndarray:
         """World unit normal of the printed face at the last ``sync()``."""
         return self._R[:, 2].copy()
@@ -234,8 +242,22 @@ class SensorConfig:
     #: the detector's minDistanceToBorder [px]
     min_distance_to_border_px: int = field(3, lo=0, hi=100)
     marker_id: int = field(0, lo=0, hi=49)
-    #: report the point face_offset_m behind the printed centre (the mount origin, e.g. the flange origin r)
+    #: report the point face_offset_m behind the printed centre (the mount origin, e.g. the flange origin r);
+    #: that needs the plate's pose, whose grazing-view two-fold ambiguity is resolved as follows
     correct_face_offset: bool = True
+    #: choose the pose implying the camera rotation held for the episode, with the plate's world orientation
+    #: from the robot's kinematics (False: image only)
+    pose_from_kinematics: bool = True
+    #: until that rotation is known, the image decides only if the other IPPE pose reprojects this many times worse
+    pose_ratio_min: float = field(5.0, lo=1.0, hi=1e6)
+    #: a pose is consistent with the held camera rotation within this angle [deg]
+    pose_tolerance_deg: float = field(10.0, lo=0.1, hi=90.0)
+    #: two frames whose plate normals differ by at least this seed the rotation if exactly one pairing of
+    #: their poses implies rotations this close [deg]
+    pose_min_turn_deg: float = field(2.0, lo=0.1, hi=90.0)
+    #: an undecided pose is used anyway (the mean of both corrections) if their corrections differ by at
+    #: most this [px]; otherwise the detection is rejected (not visible)
+    max_ambiguous_shift_px: float = field(0.5, lo=0.0, hi=100.0)
     near_m: float = field(0.05, lo=1e-4, hi=100.0)
     far_m: float = field(10.0, lo=1e-3, hi=1000.0)
     faults: FaultConfig = field(FaultConfig())
@@ -258,6 +280,10 @@ class RenderedFeatureSensor:
     constant-velocity prediction from its last detections when ``None``), detects the marker, falls back
     to a full frame to re-acquire, applies the faults and returns ``(x_px or None, corners or None, info)``
     in full-sensor pixels (the measurement delivered this tick, i.e. captured ``latency_frames`` ago).
+
+    A detection is not measured (``info["rejected"]`` says why; the ROI still follows it) when it is seen
+    nearly edge-on (``min_side_ratio``) or when the face-offset correction needs the plate's pose and the
+    pose cannot be told from its mirror image (``pose_*``; :mod:`avnsi_gym.vision.pose`).
     """
 
     def __init__(
@@ -277,6 +303,8 @@ class RenderedFeatureSensor:
             self.config.marker_id, self.config.corner_refinement, self.config.min_distance_to_border_px
         )
         self.faults = FaultInjector(self.config.faults, rng)
+        cfg = self.config
+        self.pose_resolver = PoseAmbiguityResolver(cfg.pose_ratio_min, cfg.pose_tolerance_deg, cfg.pose_min_turn_deg)
         self.reset()
 
     @property
@@ -288,6 +316,7 @@ class RenderedFeatureSensor:
         if camera is not None:
             self.renderer.set_camera(camera)
         self.faults.reset(rng)
+        self.pose_resolver.reset()
         self._last: aruco.Detection | None = None
         self._prev_centre: np.ndarray | None = None
         self._lost_ticks = 0
@@ -337,8 +366,7 @@ class RenderedFeatureSensor:
                 render_s += t1 - t0
                 detect_s += time.perf_counter() - t1
                 rois.append(None)
-        if det is not None and det.side_ratio < cfg.min_side_ratio:
-            det = None  # seen nearly edge-on: its corners (and centre) are off by pixels
+        # every detection of the marker keeps the ROI on it, also one rejected below as a measurement
         if det is None:
             self._lost_ticks += 1
             self._last, self._prev_centre = None, None
@@ -346,13 +374,20 @@ class RenderedFeatureSensor:
             self._lost_ticks = 0
             self._prev_centre = None if self._last is None else self._last.centre_px
             self._last = det
-        x_meas = None
-        if det is not None:
+        rejected = None
+        if det is not None and det.side_ratio < cfg.min_side_ratio:
+            rejected = "side_ratio"  # seen nearly edge-on: its corners (and centre) are off by pixels
+        x_meas, pose = None, {}
+        if det is not None and rejected is None:
             x_meas = det.centre_px
             if cfg.correct_face_offset and self.plate is not None and self.plate.face_offset_m != 0.0:
-                x_meas = x_meas + aruco.normal_offset_shift_px(
-                    det.corners_px, cam.K, MARKER_SIDE_M, self.plate.face_offset_m
-                )
+                shift, pose = self._face_offset_shift(det)
+                if shift is None:
+                    rejected, x_meas = "pose_" + pose["pose_source"], None
+                else:
+                    x_meas = x_meas + shift
+        if rejected is not None:
+            det = None
         out = self.faults.apply(x_meas, None if det is None else det.corners_px, cam.K)
         info = {
             "detected": det is not None,
@@ -367,12 +402,31 @@ class RenderedFeatureSensor:
             "dropped": bool(out.dropped) if out is not None else False,
             "capture_tick": None if out is None else out.capture_tick,
             "latency_frames": cfg.faults.latency_frames,
+            "rejected": rejected,  # why a detected marker was not measured: side_ratio, pose_ambiguous, ...
+            "pose_source": pose.get("pose_source"),
+            "pose_ambiguity_ratio": pose.get("pose_ambiguity_ratio"),
             "marker_facing_cos": None if self.plate is None else self.plate.facing_cos(cam.position_m),
             "marker_centre_m": None if self.plate is None else self.plate.centre_m,  # printed centre, world
         }
         if out is None:
             return None, None, info
         return out.x_px, out.corners_px, info
+
+    def _face_offset_shift(self, det: aruco.Detection) -> tuple[np.ndarray | None, dict]:
+        """Image shift from the printed centre to the point ``face_offset_m`` behind it, or ``None``
+        (with the reason) when the plate's pose cannot be told from its mirror image."""
+        cfg, K, offset = self.config, self.camera.K, self.plate.face_offset_m
+        cands = square_pose_candidates(det.corners_px, K, MARKER_SIDE_M)
+        R_wm = self.plate.rotation if cfg.pose_from_kinematics else None
+        choice = self.pose_resolver.choose(cands, R_wm)
+        info = {"pose_source": choice.source, "pose_ambiguity_ratio": ambiguity_ratio(cands) if cands else None}
+        if choice.index is not None:
+            return offset_shift_px(cands[choice.index], K, offset), info
+        if choice.source == "ambiguous":
+            shifts = [offset_shift_px(c, K, offset) for c in cands]
+            if float(np.linalg.norm(shifts[0] - shifts[1])) <= cfg.max_ambiguous_shift_px:
+                return 0.5 * (shifts[0] + shifts[1]), info  # either pose: the point is known to this much
+        return None, info
 
 
 def camera_view_image(client, camera: PinholeCamera, x_px, x_d_px, corners_px=None, height_px: int = 360) -> np.ndarray:

@@ -12,6 +12,14 @@ min_distance_to_border_px: 3
 min_side_ratio: 0.4        # reject near edge-on views (shortest / longest side of the detected quadrilateral)
 marker_id: 0
 correct_face_offset: true  # report the flange point r, not the printed face 2 mm in front of it
+# the correction needs the plate's pose; at grazing views IPPE's two poses (true and mirrored) reproject
+# almost equally well and the mirrored one moves the point ~2x the correction the wrong way (~4 px)
+pose_from_kinematics: true # choose the pose implying the episode's fixed camera rotation, with the flange
+                           # orientation from the robot's kinematics (seeded by two views >= pose_min_turn_deg apart)
+pose_ratio_min: 5.0        # until then the image decides only if the other pose reprojects this many times worse
+pose_tolerance_deg: 10.0   # consistency tolerance on the held rotation [deg]
+pose_min_turn_deg: 2.0     # [deg]
+max_ambiguous_shift_px: 0.5  # undecided and the two corrections differ by more: not measured (feature not visible)
 near_m: 0.05
 far_m: 10.0
 faults:                    # what the controller does not model; all drawn from the env's np_random
