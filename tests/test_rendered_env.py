@@ -62,6 +62,38 @@ def test_occluded_marker_is_not_visible_estimates_hold_then_converge_again():
         env.close()
 
 
+def test_a_lost_marker_is_searched_where_it_was_with_backed_off_full_frames():
+    """While blocked: the window stays where the marker was last seen every tick, full frames come at
+    0, 15, 45, 105 ... lost ticks (doubling, capped), and the marker is found again in that window."""
+    env = gym.make("avnsi_gym/NullSpaceReach-v0", camera_mode="rendered")
+    try:
+        env.reset(seed=0)
+        for _ in range(90):  # converged
+            _, _, _, _, info = env.step(np.zeros(6))
+        base = env.unwrapped
+        last = np.array(base._sensor_info["printed_centre_px"])
+        r = base.feature_position_m()
+        blocker = base.world.add_box_obstacle(r + 0.4 * (base.true_camera.position_m - r), (0.15, 0.15, 0.15))
+        full = []
+        for k in range(120):
+            _, _, _, _, info = env.step(np.zeros(6))
+            si = base._sensor_info
+            assert not info["feature_visible"] and not si["detected"]
+            windows = [w for w in si["rois"] if w[2] < base.true_camera.width_px]
+            assert len(windows) == 1  # the window around the last detection, every lost tick
+            x0, y0, w, h = windows[0]
+            assert x0 <= last[0] <= x0 + w and y0 <= last[1] <= y0 + h
+            if si["full_frame"]:
+                full.append(k)
+        assert full == [0, 15, 45, 105]
+        base.world.client.removeBody(blocker)
+        base.world.obstacle_ids.remove(blocker)
+        env.step(np.zeros(6))
+        assert base._sensor_info["detected"] and not base._sensor_info["full_frame"]  # found in the window
+    finally:
+        env.close()
+
+
 def test_rgb_array_views():
     env = gym.make("avnsi_gym/NullSpaceReach-v0", camera_mode="rendered", render_mode="rgb_array", render_view="both")
     try:

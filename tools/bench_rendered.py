@@ -8,7 +8,7 @@ One run measures, on ``gym.make("avnsi_gym/NullSpaceReach-v0", camera_mode="rend
   (median, 95th percentile, max), how many ticks it was measured, the facing cosine's minimum, the final
   true image error, and the env steps per second of the episode (ROI rendering);
 * the full-frame figure in the same run: ``--full-ticks`` steps with the window set to the whole sensor;
-* Task 1 with 1 px pixel noise (``sensor.faults.pixel_noise_px = 1``): the true image error after the run.
+* Task 1 with 1 px pixel noise (``sensor.faults.pixel_noise_std_px = 1``): the true image error after the run.
 
     python tools/bench_rendered.py --seed 0 --out bench_rendered.json
 
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[bench_rendered] full frame, {args.full_ticks} ticks ...", file=sys.stderr, flush=True)
     full = full_frame_steps_per_s(args.seed, args.full_ticks)
     print(f"[bench_rendered] 1 px pixel noise, {args.noise_ticks} ticks ...", file=sys.stderr, flush=True)
-    noisy = episode("none", args.seed, args.noise_ticks, sensor={"faults": {"pixel_noise_px": 1.0}})
+    noisy = episode("none", args.seed, args.noise_ticks, sensor={"faults": {"pixel_noise_std_px": 1.0}})
     result = {
         "env_id": ENV_ID,
         "scenario": SCENARIO,

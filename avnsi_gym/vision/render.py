@@ -233,8 +233,11 @@ class SensorConfig:
     roi_margin_px: float = field(16.0, lo=0.0, hi=1000.0)
     #: when the ROI finds nothing (or there is no prediction), render the full frame in the same tick
     full_frame_reacquire: bool = True
-    #: while lost, try a full frame only every n-th tick (a 1440x1080 frame costs ~ 0.35 s)
+    #: while lost, try a full frame only every n-th tick (a 1440x1080 frame costs ~ 0.35 s); the ticks between
+    #: render the window where the marker was last seen (the image task holds the feature there)
     reacquire_period_frames: int = field(15, lo=1, hi=10000)
+    #: each full frame that finds nothing doubles the wait for the next, up to this factor
+    reacquire_backoff_max: int = field(8, lo=1, hi=1024)
     #: reject a detection whose shortest side is below this fraction of its longest (grazing view: corners unreliable)
     min_side_ratio: float = field(0.4, lo=0.0, hi=1.0)
     #: ArUco corner refinement: contour, subpix, apriltag or none
@@ -318,6 +321,8 @@ class RenderedFeatureSensor:
         self.faults.reset(rng)
         self.pose_resolver.reset()
         self._last: aruco.Detection | None = None
+        self._anchor: aruco.Detection | None = None  # the last detection, kept while the marker is lost
+        self._full_misses = 0
         self._prev_centre: np.ndarray | None = None
         self._lost_ticks = 0
 
@@ -331,8 +336,9 @@ class RenderedFeatureSensor:
     def _roi_side(self) -> int:
         cfg = self.config
         extent = 0.0
-        if self._last is not None:
-            c = self._last.corners_px
+        ref = self._last if self._last is not None else self._anchor
+        if ref is not None:
+            c = ref.corners_px
             extent = float(np.max(np.ptp(c, axis=0))) * PLATE_SIDE_M / MARKER_SIDE_M
         side = cfg.roi_scale * extent + 2.0 * cfg.roi_margin_px
         return int(np.clip(np.ceil(side), cfg.roi_min_px, cfg.roi_max_px))
@@ -345,6 +351,8 @@ class RenderedFeatureSensor:
         centre = self._own_prediction() if predicted_px is None else np.asarray(predicted_px, dtype=float)
         if centre is not None and not np.all(np.isfinite(centre)):
             centre = None
+        if centre is None and self._anchor is not None:  # lost: look where it was last seen
+            centre = self._anchor.centre_px
         render_s = detect_s = 0.0
         rois: list[Roi | None] = []
         det = None
@@ -358,7 +366,8 @@ class RenderedFeatureSensor:
             detect_s += time.perf_counter() - t1
             rois.append(roi)
         if det is None and (centre is None or cfg.full_frame_reacquire):
-            if self._lost_ticks % cfg.reacquire_period_frames == 0:
+            wait = cfg.reacquire_period_frames * min(2**self._full_misses, cfg.reacquire_backoff_max)
+            if self._lost_ticks % wait == 0:
                 t0 = time.perf_counter()
                 img = self.renderer.render(None)
                 t1 = time.perf_counter()
@@ -366,14 +375,18 @@ class RenderedFeatureSensor:
                 render_s += t1 - t0
                 detect_s += time.perf_counter() - t1
                 rois.append(None)
+                if det is None and self._lost_ticks > 0:
+                    self._full_misses += 1
+                    self._lost_ticks = 0  # the next full frame comes after the doubled wait
         # every detection of the marker keeps the ROI on it, also one rejected below as a measurement
         if det is None:
             self._lost_ticks += 1
             self._last, self._prev_centre = None, None
         else:
             self._lost_ticks = 0
+            self._full_misses = 0
             self._prev_centre = None if self._last is None else self._last.centre_px
-            self._last = det
+            self._last = self._anchor = det
         rejected = None
         if det is not None and det.side_ratio < cfg.min_side_ratio:
             rejected = "side_ratio"  # seen nearly edge-on: its corners (and centre) are off by pixels

@@ -6,7 +6,9 @@ roi_max_px: 480            # largest rendered window side [px]
 roi_scale: 1.25            # window side = roi_scale x plate size in the image + 2 roi_margin_px
 roi_margin_px: 16.0
 full_frame_reacquire: true # render a full 1440x1080 frame when the window loses the marker
-reacquire_period_frames: 15  # ... at most every this many frames (0.5 s) while lost
+reacquire_period_frames: 15  # ... at most every this many frames (0.5 s) while lost; the ticks between render
+                             # the window where the marker was last seen
+reacquire_backoff_max: 8    # each full frame that finds nothing doubles the wait, up to this factor (4 s)
 corner_refinement: contour # none | subpix | contour | apriltag (contour: ~0.05 px centre error)
 min_distance_to_border_px: 3
 min_side_ratio: 0.4        # reject near edge-on views (shortest / longest side of the detected quadrilateral)
