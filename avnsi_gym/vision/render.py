@@ -227,10 +227,10 @@ class SensorConfig:
     """Rendered feature sensor: ROI policy, detector and faults."""
 
     #: ROI side bounds [px]; the side is roi_scale x the last detected marker's extent + 2 roi_margin_px
-    roi_min_px: int = field(128, lo=32, hi=4096)
+    roi_min_px: int = field(96, lo=32, hi=4096)
     roi_max_px: int = field(480, lo=32, hi=4096)
-    roi_scale: float = field(1.25, lo=1.0, hi=10.0)
-    roi_margin_px: float = field(16.0, lo=0.0, hi=1000.0)
+    roi_scale: float = field(1.15, lo=1.0, hi=10.0)
+    roi_margin_px: float = field(8.0, lo=0.0, hi=1000.0)
     #: when the ROI finds nothing (or there is no prediction), render the full frame in the same tick
     full_frame_reacquire: bool = True
     #: while lost, try a full frame only every n-th tick (a 1440x1080 frame costs ~ 0.35 s); the ticks between

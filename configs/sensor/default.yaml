@@ -1,10 +1,10 @@
 # The rendered camera (camera_mode="rendered"): an ArUco 4x4 marker on a plate at the flange, rendered by
 # PyBullet's TinyRenderer from the true camera (view and projection exactly from K, R, t) and detected with
 # cv2.aruco.ArucoDetector. Only a window around the predicted marker position is rendered.
-roi_min_px: 128            # smallest rendered window side [px]
+roi_min_px: 96             # smallest rendered window side [px]
 roi_max_px: 480            # largest rendered window side [px]
-roi_scale: 1.25            # window side = roi_scale x plate size in the image + 2 roi_margin_px
-roi_margin_px: 16.0
+roi_scale: 1.15            # window side = roi_scale x plate size in the image + 2 roi_margin_px
+roi_margin_px: 8.0         # (TinyRenderer costs ~1.2 us per window pixel: the window is most of a tick)
 full_frame_reacquire: true # render a full 1440x1080 frame when the window loses the marker
 reacquire_period_frames: 15  # ... at most every this many frames (0.5 s) while lost; the ticks between render
                              # the window where the marker was last seen
