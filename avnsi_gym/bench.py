@@ -300,16 +300,7 @@ class _BareTick:
         self.objects, self.humans, self.moving = [], [], []
         for inst in env.unwrapped.obstacles:
             o = inst.spec
-            body = w.add_obstacle(
-                o.shape,
-                inst.position(0.0),
-                o.orientation_rpy_rad,
-                half_extents_m=o.half_extents_m,
-                radius_m=o.radius_m,
-                length_m=o.length_m,
-                mass_kg=o.mass_kg,
-                rgba=o.rgba,
-            )
+            body = w.add_obstacle_spec(o, inst.position(0.0))
             (self.humans if o.body_region else self.objects).append(body)
             if inst.moving:
                 self.moving.append((body, inst))

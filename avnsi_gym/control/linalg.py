@@ -59,12 +59,16 @@ def _min_eigenvalue_sym3(a: float, b: float, c: float, d: float, e: float, f: fl
 
 def inv_sym3(M: np.ndarray) -> np.ndarray:
     """Inverse of a symmetric positive-definite 3x3 matrix by its adjugate (exact for 3x3)."""
-    a, b, c = float(M[0, 0]), float(M[1, 1]), float(M[2, 2])
-    d, e, f = float(M[0, 1]), float(M[0, 2]), float(M[1, 2])
+    (a, d, e), (_, b, f), (_, _, c) = np.asarray(M, dtype=float).tolist()
+    return np.array(_inv_sym3(a, b, c, d, e, f))
+
+
+def _inv_sym3(a: float, b: float, c: float, d: float, e: float, f: float) -> tuple[tuple[float, ...], ...]:
+    """:func:`inv_sym3` of ``[[a, d, e], [d, b, f], [e, f, c]]`` on Python floats (rows as tuples)."""
     A, B, C = b * c - f * f, a * c - e * e, a * b - d * d
     D, E, F = e * f - d * c, d * f - e * b, d * e - a * f
-    det = a * A + d * D + e * E
-    return np.array(((A, D, E), (D, B, F), (E, F, C))) / det
+    s = 1.0 / (a * A + d * D + e * E)
+    return ((A * s, D * s, E * s), (D * s, B * s, F * s), (E * s, F * s, C * s))
 
 
 def jacobian_terms(
@@ -83,11 +87,7 @@ def jacobian_terms(
         lam_min = _min_eigenvalue_sym3(a, b, c, d, e, f)
         sigma_min = math.sqrt(max(lam_min, 0.0))
         if sigma_min >= sigma_threshold and lam_min > rank_tol * (a + b + c):
-            A, B, C = b * c - f * f, a * c - e * e, a * b - d * d
-            D, E, F = e * f - d * c, d * f - e * b, d * e - a * f
-            s = 1.0 / (a * A + d * D + e * E)
-            inv = ((A * s, D * s, E * s), (D * s, B * s, F * s), (E * s, F * s, C * s))
-            J_pinv = J.T @ inv
+            J_pinv = J.T @ _inv_sym3(a, b, c, d, e, f)
             N = np.eye(J.shape[1]) - J_pinv @ J if with_projector else None
             return JacobianTerms(J_pinv, N, sigma_min, 0.0)
     w, U = np.linalg.eigh(JJt)  # ascending eigenvalues = sigma^2
@@ -102,29 +102,11 @@ def jacobian_terms(
     return JacobianTerms(J_pinv, N, sigma_min, float(lam))
 
 
-def pinv_2x3(Js: np.ndarray, sigma_threshold: float) -> tuple[np.ndarray, float]:
-    """Pseudo-inverse of a 2x3 matrix by a closed-form 2x2 inverse, damped below ``sigma_threshold``.
-
-    Returns ``(Js^+, sigma_min(Js))``.
-    """
-    a, b, c = Js[0] @ Js[0], Js[0] @ Js[1], Js[1] @ Js[1]
-    tr, det = a + c, a * c - b * b
-    disc = np.sqrt(max(tr * tr / 4.0 - det, 0.0))
-    s2_min = max(tr / 2.0 - disc, 0.0)
-    sigma_min = float(np.sqrt(s2_min))
-    lam2 = damping_factor(sigma_min, sigma_threshold, sigma_threshold) ** 2
-    a += lam2
-    c += lam2
-    det = a * c - b * b
-    if det <= 0.0:
-        return np.zeros((3, 2)), sigma_min
-    inv = np.array([[c, -b], [-b, a]]) / det
-    return Js.T @ inv, sigma_min
-
-
-def pinv_2x3_apply(Js: np.ndarray, w: tuple[float, float], sigma_threshold: float) -> tuple[np.ndarray, float]:
-    """``(pinv_2x3(Js, sigma_threshold)[0] @ w, sigma_min(Js))`` without forming the 3x2 inverse."""
-    (r0, r1) = Js.tolist()
+def _damped_gram_2x3(
+    r0: list[float], r1: list[float], sigma_threshold: float
+) -> tuple[tuple[float, float, float, float] | None, float]:
+    """For a 2x3 matrix with rows ``r0, r1``: ``Js Js^T + lambda^2 I = [[a, b], [b, c]]`` as ``(a, b, c, det)``
+    (None if singular) and sigma_min(Js); lambda rises below ``sigma_threshold``."""
     a = r0[0] * r0[0] + r0[1] * r0[1] + r0[2] * r0[2]
     b = r0[0] * r1[0] + r0[1] * r1[1] + r0[2] * r1[2]
     c = r1[0] * r1[0] + r1[1] * r1[1] + r1[2] * r1[2]
@@ -135,8 +117,28 @@ def pinv_2x3_apply(Js: np.ndarray, w: tuple[float, float], sigma_threshold: floa
     a += lam2
     c += lam2
     det = a * c - b * b
-    if det <= 0.0:
+    return ((a, b, c, det) if det > 0.0 else None), sigma_min
+
+
+def pinv_2x3(Js: np.ndarray, sigma_threshold: float) -> tuple[np.ndarray, float]:
+    """Pseudo-inverse of a 2x3 matrix by a closed-form 2x2 inverse, damped below ``sigma_threshold``.
+
+    Returns ``(Js^+, sigma_min(Js))``.
+    """
+    gram, sigma_min = _damped_gram_2x3(*np.asarray(Js, dtype=float).tolist(), sigma_threshold)
+    if gram is None:
+        return np.zeros((3, 2)), sigma_min
+    a, b, c, det = gram
+    return Js.T @ (np.array(((c, -b), (-b, a))) / det), sigma_min
+
+
+def pinv_2x3_apply(Js: np.ndarray, w: tuple[float, float], sigma_threshold: float) -> tuple[np.ndarray, float]:
+    """``(pinv_2x3(Js, sigma_threshold)[0] @ w, sigma_min(Js))`` without forming the 3x2 inverse."""
+    r0, r1 = Js.tolist()
+    gram, sigma_min = _damped_gram_2x3(r0, r1, sigma_threshold)
+    if gram is None:
         return np.zeros(3), sigma_min
+    a, b, c, det = gram
     w0, w1 = w
     v0, v1 = (c * w0 - b * w1) / det, (a * w1 - b * w0) / det
     return np.array((v0 * r0[0] + v1 * r1[0], v0 * r0[1] + v1 * r1[1], v0 * r0[2] + v1 * r1[2])), sigma_min

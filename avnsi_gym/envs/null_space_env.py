@@ -11,7 +11,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -30,6 +30,30 @@ SIM_MODES = ("kinematic", "dynamic")
 CAMERA_MODES = ("analytic", "rendered")
 RENDER_VIEWS = ("third_person", "camera", "both")
 MAX_LAYOUT_DRAWS = 100
+
+
+class _CameraCache(NamedTuple):
+    """The true camera's per-episode constants that a tick reads (``PinholeCamera`` recomputes them)."""
+
+    P3: np.ndarray  #: K R (3x3)
+    p4: np.ndarray  #: K t (3)
+    position_m: np.ndarray
+    width_px: float
+    height_px: float
+    cu: float  #: image centre c [px]
+    cv: float
+
+    @classmethod
+    def of(cls, cam: PinholeCamera) -> _CameraCache:
+        P = cam.P
+        w, h = float(cam.width_px), float(cam.height_px)
+        return cls(P[:, :3].copy(), P[:, 3].copy(), cam.position_m, w, h, 0.5 * w, 0.5 * h)
+
+    def inside(self, u_px: float, v_px: float) -> bool:
+        """``PinholeCamera.in_image`` (margin 0) on two floats."""
+        return 0.0 <= u_px <= self.width_px and 0.0 <= v_px <= self.height_px
+
+
 OBS_IMAGE_BOUND = 5.0  # normalised image quantities are clipped to +- this (5000 px)
 
 
@@ -266,8 +290,7 @@ class NullSpaceEnv(gym.Env):
         else:
             cam = sample_camera(rng, self.camera_config, np.asarray(self.config.target_point_m), r0)
         self.true_camera = cam
-        P = cam.P
-        self._cam_cache = (P[:, :3].copy(), P[:, 3].copy(), cam.position_m, (float(cam.width_px), float(cam.height_px)))
+        self._cam = _CameraCache.of(cam)
         ccfg = self.controller_config
         tz0, tk0 = sample_initial_estimates(rng, cam, self.camera_config, ccfg.image_scale_px, ccfg.n_k)
         if self.camera_mode == "rendered":
@@ -306,16 +329,7 @@ class NullSpaceEnv(gym.Env):
             self.obstacles = []
             self._obstacle_index = {}
             for o in specs:
-                body = self.world.add_obstacle(
-                    o.shape,
-                    o.position_m,
-                    o.orientation_rpy_rad,
-                    half_extents_m=o.half_extents_m,
-                    radius_m=o.radius_m,
-                    length_m=o.length_m,
-                    mass_kg=o.mass_kg,
-                    rgba=o.rgba,
-                )
+                body = self.world.add_obstacle_spec(o)
                 inst = ObstacleInstance(o, body)
                 self._obstacle_index[body] = len(self.obstacles)
                 if inst.moving:
@@ -339,26 +353,24 @@ class NullSpaceEnv(gym.Env):
 
     def _validate_action(self, action: Any) -> np.ndarray:
         if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == (ur5.N_JOINTS,):
-            a = action.astype(np.float64)  # the common case (a policy's float32/64 array): one copy, no wrapping
-            if not np.isfinite(a).all():
-                raise ValueError(f"action must be finite, got {a.tolist()}")
-            return np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
-        try:
-            raw = np.asarray(action)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be a numeric array of shape (6,), got {action!r}") from None
-        if raw.dtype.kind == "c":
-            raise ValueError(f"action must be real, got complex values {raw.tolist()!r}")
-        try:
-            a = np.asarray(raw, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be a numeric array of shape (6,), got {action!r}") from None
-        if a.shape != (ur5.N_JOINTS,):
-            raise ValueError(f"action must have shape (6,), got shape {a.shape}")
+            a = action.astype(np.float64)  # the common case (a policy's float32/64 array): no wrapping
+        else:
+            try:
+                raw = np.asarray(action)
+            except (TypeError, ValueError):
+                raise ValueError(f"action must be a numeric array of shape (6,), got {action!r}") from None
+            if raw.dtype.kind == "c":
+                raise ValueError(f"action must be real, got complex values {raw.tolist()!r}")
+            try:
+                a = np.array(raw, dtype=np.float64)  # a copy: clipped in place below
+            except (TypeError, ValueError):
+                raise ValueError(f"action must be a numeric array of shape (6,), got {action!r}") from None
+            if a.shape != (ur5.N_JOINTS,):
+                raise ValueError(f"action must have shape (6,), got shape {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a.tolist()}")
         # float32 round-off of the bounds is tolerated; anything beyond is clipped to the space
-        return np.minimum(np.maximum(a, -1.0), 1.0)
+        return np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
 
     def step(self, action):
         if self.controller is None:
@@ -396,19 +408,18 @@ class NullSpaceEnv(gym.Env):
     # -- pieces ------------------------------------------------------------------------
     def _measure(self, joint_limit_clipped: bool) -> None:
         self._r, normal = self.world.marker_pose()
-        P3, p4, cam_pos, (w_px, h_px) = self._cam_cache
-        u, v, z = (P3 @ self._r + p4).tolist()  # K (R r + t): z is the true depth [m]
+        cam = self._cam
+        u, v, z = (cam.P3 @ self._r + cam.p4).tolist()  # K (R r + t): z is the true depth [m]
         self._depth_true = z
         if z != 0.0 and math.isfinite(u / z) and math.isfinite(v / z):
             x_true = np.array((u / z, v / z))
         else:  # on the camera's principal plane: there is no image point
-            x_true = np.array((0.5 * w_px, 0.5 * h_px))
-        to_cam = cam_pos - self._r
+            x_true = np.array((cam.cu, cam.cv))
+        to_cam = cam.position_m - self._r
         self._facing_cos = float(normal @ to_cam) / math.sqrt(float(to_cam @ to_cam))
         self._x_true_px = x_true
         if self.sensor is None:
-            xu, xv = x_true.tolist()
-            x, self._visible = x_true, bool(z > 0 and 0.0 <= xu <= w_px and 0.0 <= xv <= h_px)
+            x, self._visible = x_true, bool(z > 0 and cam.inside(*x_true.tolist()))
         else:
             x, _, self._sensor_info = self.sensor.measure(None)
             self._visible = x is not None
@@ -425,7 +436,7 @@ class NullSpaceEnv(gym.Env):
             self._x_d,
             measured=self._visible,
             joint_limit_clipped=joint_limit_clipped,
-            target_in_image=bool(0.0 <= du <= w_px and 0.0 <= dv <= h_px),
+            target_in_image=cam.inside(du, dv),
         )
         self._update_safety()
 
@@ -476,7 +487,7 @@ class NullSpaceEnv(gym.Env):
 
     def _observation(self) -> dict[str, np.ndarray]:
         b = OBS_IMAGE_BOUND
-        cu, cv = 0.5 * self._cam_cache[3][0], 0.5 * self._cam_cache[3][1]  # the image centre c
+        cu, cv = self._cam.cu, self._cam.cv  # the image centre c
         inv_s = 1.0 / self._scale_px
         (xu, xv), (du, dv) = self._x_px.tolist(), self._x_d.tolist()
         fu, fv = min(max((xu - cu) * inv_s, -b), b), min(max((xv - cv) * inv_s, -b), b)

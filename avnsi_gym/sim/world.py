@@ -237,6 +237,19 @@ class BulletWorld:
         self._obstacle_orn[body] = orn
         return body
 
+    def add_obstacle_spec(self, spec, position_m=None) -> int:
+        """An obstacle from a scenario's ``ObstacleSpec`` (at ``position_m`` if given, else its own position)."""
+        return self.add_obstacle(
+            spec.shape,
+            spec.position_m if position_m is None else position_m,
+            spec.orientation_rpy_rad,
+            half_extents_m=spec.half_extents_m,
+            radius_m=spec.radius_m,
+            length_m=spec.length_m,
+            mass_kg=spec.mass_kg,
+            rgba=spec.rgba,
+        )
+
     def add_box_obstacle(self, center_m, half_extents_m, rgba=(0.8, 0.2, 0.2, 1.0)) -> int:
         """A static box obstacle. Returns its body id."""
         return self.add_obstacle("box", center_m, half_extents_m=half_extents_m, rgba=rgba)
