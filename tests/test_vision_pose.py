@@ -6,7 +6,6 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from avnsi_gym.config import ConfigError, load_config
-from avnsi_gym.vision import aruco
 from avnsi_gym.vision.pose import (
     PoseAmbiguityResolver,
     ambiguity_ratio,
@@ -56,7 +55,7 @@ def test_grazing_view_with_a_reversed_perspective_cue_picks_the_mirrored_pose():
     cands = square_pose_candidates(corners, K, MARKER_SIDE_M)
     assert len(cands) == 2 and 1.0 < ambiguity_ratio(cands) < SensorConfig().pose_ratio_min
     assert rotation_angle_deg(cands[0].R, R) > 90.0  # the best-reprojecting pose is the mirrored one
-    wrong = aruco.normal_offset_shift_px(corners, K, MARKER_SIDE_M, PLATE_THICKNESS_M)  # the image-only correction
+    wrong = offset_shift_px(cands[0], K, PLATE_THICKNESS_M)  # the image-only correction: the best-reprojecting pose
     assert np.linalg.norm(wrong - true_shift) > 3.0
     assert np.linalg.norm(offset_shift_px(cands[1], K, PLATE_THICKNESS_M) - true_shift) < 0.1
     # exact corners: the cue is there and the image decides right

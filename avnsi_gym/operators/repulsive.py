@@ -65,15 +65,6 @@ class RepulsiveConfig:
             raise ConfigError(f"key 'nominal' must be 'converged' or 'start', got {self.nominal!r}")
 
 
-def nearest_per_link(pairs) -> dict[int, Any]:
-    """The nearest of ``pairs`` (objects with ``link`` and ``distance_m``) for each link."""
-    best: dict[int, Any] = {}
-    for sp in pairs:
-        if sp.link not in best or sp.distance_m < best[sp.link].distance_m:
-            best[sp.link] = sp
-    return best
-
-
 def approach_pushes(current: dict[int, Any], predicted: list[dict[int, Any]]) -> dict[int, Any]:
     """Per link, the nearest predicted pair that is nearer than the link's present one to the same obstacle.
 
@@ -119,6 +110,12 @@ class RepulsiveOperator:
         self.q_nominal: np.ndarray | None = None
         self._d_filtered = np.zeros(ur5.N_JOINTS)
 
+    def _nearest_per_link(self, body: int, radius_m: float) -> dict[int, Any]:
+        """The body's nearest point to each link within ``radius_m`` (links farther away are absent)."""
+        world = self.env.world
+        nearest = world.link_clearances(radius_m, world.closest_points(radius_m, [body]))
+        return {cp.link: cp for cp in nearest if cp.obstacle >= 0}
+
     def anticipated_pairs(self) -> list[Any]:
         """The links' closest pairs with predicted positions of approaching moving obstacles (see the module doc)."""
         cfg = self.config
@@ -136,11 +133,11 @@ class RepulsiveOperator:
                 continue
             p = o.position(t)
             try:
-                current = nearest_per_link(world.closest_points(radius, [o.body_id]))
+                current = self._nearest_per_link(o.body_id, radius)
                 predicted = []
                 for k in range(1, cfg.anticipation_samples + 1):
                     world.move_obstacle(o.body_id, p + v * (cfg.anticipation_s * k / cfg.anticipation_samples), v)
-                    predicted.append(nearest_per_link(world.closest_points(radius, [o.body_id])))
+                    predicted.append(self._nearest_per_link(o.body_id, radius))
             finally:
                 world.move_obstacle(o.body_id, p, v)  # back where the env put it
             out.extend(approach_pushes(current, predicted).values())
@@ -154,20 +151,18 @@ class RepulsiveOperator:
         N = jacobian_terms(world.marker_jacobian(), 0.0, 0.0).N
         d = np.zeros(ur5.N_JOINTS)
         proximity = 0.0  # largest push relative to push_speed_m_s: 0 (nothing near) .. 1 (contact)
-        for cp in self.env.clearances:  # each link's nearest obstacle point within the env's query radius
-            v = push_speed(cp.distance_m, cfg.influence_m, cfg.push_speed_m_s)
-            if v <= 0.0 or cp.obstacle < 0:
-                continue
-            proximity = max(proximity, v / max(cfg.push_speed_m_s, 1e-12))
-            J = world.link_point_jacobian(cp.link, cp.point_on_link_m)
-            d += damped_pinv(J @ N, cfg.pinv_damping_m) @ (v * cp.normal)
-        for sp in self.anticipated_pairs():  # approaching moving obstacles, where they will be
-            v = push_speed(sp.distance_m, cfg.anticipation_influence_m, cfg.anticipation_push_speed_m_s)
+        # each link's nearest obstacle point within the env's query radius, then approaching moving obstacles
+        # where they will be: each pushes its link away along its normal
+        pushes = [(cp, cfg.influence_m, cfg.push_speed_m_s) for cp in self.env.clearances if cp.obstacle >= 0]
+        ahead = (cfg.anticipation_influence_m, cfg.anticipation_push_speed_m_s)
+        pushes += [(sp, *ahead) for sp in self.anticipated_pairs()]
+        for cp, influence_m, speed_m_s in pushes:
+            v = push_speed(cp.distance_m, influence_m, speed_m_s)
             if v <= 0.0:
                 continue
-            proximity = max(proximity, v / max(cfg.anticipation_push_speed_m_s, 1e-12))
-            J = world.link_point_jacobian(sp.link, sp.point_on_link_m)
-            d += damped_pinv(J @ N, cfg.pinv_damping_m) @ (v * sp.normal)
+            proximity = max(proximity, v / max(speed_m_s, 1e-12))
+            J = world.link_point_jacobian(cp.link, cp.point_on_link_m)
+            d += damped_pinv(J @ N, cfg.pinv_damping_m) @ (v * cp.normal)
         if cfg.self_influence_m > 0:  # the distal link of a close pair is pushed away from the proximal one
             for sp in world.self_pairs(cfg.self_influence_m):
                 v = push_speed(sp.distance_m, cfg.self_influence_m, cfg.push_speed_m_s)

@@ -129,29 +129,3 @@ class MarkerDetector:
             return found[0]
         near = np.asarray(near_px, dtype=float)
         return min(found, key=lambda d: float(np.linalg.norm(d.centre_px - near)))
-
-
-def normal_offset_shift_px(corners_px: np.ndarray, K: np.ndarray, marker_side_m: float, offset_m: float) -> np.ndarray:
-    """Image shift [px] from the printed marker centre to the point ``offset_m`` behind the face (along -normal).
-
-    The marker pose comes from the four corners (``cv2.SOLVEPNP_IPPE_SQUARE`` on normalised coordinates,
-    so a skewed ``K`` is handled); both points are projected with ``K``. Used to report the feature point
-    that sits a plate thickness behind the printed face (the flange origin) instead of the face centre.
-
-    Image only: it takes the best-reprojecting of IPPE's two poses, which at grazing views is often the
-    mirror image (the correction then goes the wrong way, ~2x its size). The sensor resolves that
-    ambiguity with the plate's known orientation instead (:mod:`avnsi_gym.vision.pose`).
-    """
-    K = np.asarray(K, dtype=float)
-    c = np.asarray(corners_px, dtype=float).reshape(4, 2)
-    norm = np.linalg.solve(K, np.column_stack((c, np.ones(4))).T).T[:, :2]
-    h = marker_side_m / 2.0
-    obj = np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
-    ok, rvec, tvec = cv2.solvePnP(obj, norm, np.eye(3), None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
-    if not ok:
-        return np.zeros(2)
-    Rm, _ = cv2.Rodrigues(rvec)
-    pts = (np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -offset_m]]) @ Rm.T) + tvec.reshape(1, 3)
-    uvw = pts @ K.T
-    px = uvw[:, :2] / uvw[:, 2:3]
-    return px[1] - px[0]
