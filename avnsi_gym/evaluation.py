@@ -659,12 +659,17 @@ def _execute_ray(
 
 
 def bootstrap_ci(
-    values: Iterable[Any], level: float = CI_LEVEL, n_resamples: int = CI_RESAMPLES, seed: int = CI_SEED
+    values: Iterable[Any],
+    level: float = CI_LEVEL,
+    n_resamples: int = CI_RESAMPLES,
+    seed: int = CI_SEED,
+    statistic: Callable[..., Any] = np.mean,
 ) -> list[float] | None:
-    """Bootstrap CI of the mean (scipy.stats.bootstrap, BCa; percentile where BCa is undefined; fixed seed).
+    """Bootstrap CI of ``statistic`` (default the mean; it must take ``axis=``), by scipy.stats.bootstrap:
+    BCa, percentile where BCa is undefined, fixed seed.
 
     None and non-finite values are left out; no value gives None; one value or a constant sample ``c``
-    gives ``[c, c]``.
+    gives ``[c, c]``. The interval always contains the sample's own statistic.
     """
     x = np.asarray([float(v) for v in values if v is not None and math.isfinite(float(v))], dtype=float)
     if x.size == 0:
@@ -679,16 +684,16 @@ def bootstrap_ci(
             warnings.simplefilter("ignore")
             kw = {"confidence_level": level, "n_resamples": n_resamples, "method": method, "vectorized": True}
             try:
-                res = stats.bootstrap((x,), np.mean, rng=np.random.default_rng(seed), **kw)
+                res = stats.bootstrap((x,), statistic, rng=np.random.default_rng(seed), **kw)
             except TypeError:  # scipy < 1.15: random_state instead of rng
-                res = stats.bootstrap((x,), np.mean, random_state=np.random.default_rng(seed), **kw)
+                res = stats.bootstrap((x,), statistic, random_state=np.random.default_rng(seed), **kw)
         lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
         if math.isfinite(lo) and math.isfinite(hi):
             break
+    m = float(statistic(x))
     if not (math.isfinite(lo) and math.isfinite(hi)):
-        m = float(np.mean(x))
         return [m, m]
-    return [min(lo, float(np.mean(x))), max(hi, float(np.mean(x)))]
+    return [min(lo, m), max(hi, m)]
 
 
 def _metric_values(rows: list[dict[str, Any]], metric: str) -> list[float]:

@@ -37,6 +37,7 @@ from avnsi_gym import plots, ur5
 from avnsi_gym.config import load_config
 from avnsi_gym.control import ControllerConfig
 from avnsi_gym.episodes import Trajectory, rollout, settling_time_s
+from avnsi_gym.evaluation import bootstrap_ci
 from avnsi_gym.io import atomic_write_json, atomic_write_text
 from avnsi_gym.operators import make_operator
 from avnsi_gym.operators.scripted import load_paper_profiles
@@ -294,6 +295,13 @@ def _quantiles(values: list[float | None]) -> tuple[float | None, list[float | N
     return out[0], [out[1], out[2]]
 
 
+def _median_ci(values: list[float | None]) -> list[float] | None:
+    """95 % bootstrap CI of the median over the cameras (None if any value is missing: a run that never settled)."""
+    if not values or any(v is None for v in values):
+        return None
+    return bootstrap_ci(values, statistic=np.median)
+
+
 def _median(values: list[float | None]) -> float | None:
     v = [x for x in values if x is not None]
     return float(np.median(v)) if v else None
@@ -479,6 +487,7 @@ def _aggregate(
     task1 = {
         "t5_median_s": t5_med,
         "t5_iqr_s": t5_iqr,
+        "t5_median_ci_s": _median_ci([r["t5_s"] for r in t1a]),
         "t1_median_s": t1_med,
         "t1_iqr_s": t1_iqr,
         "t5_median_no_adapt_s": t5n_med,
@@ -566,6 +575,7 @@ def _aggregate(
         "max_no_adapt_px": _max([r["max_after_first_lap_px"] for r in t2n]),
         "max_no_input_px": _max([r["max_after_first_lap_px"] for r in t2z]),
         "rms_iqr_px": _quantiles([r["rms_after_first_lap_px"] for r in t2a])[1],
+        "rms_median_ci_px": _median_ci([r["rms_after_first_lap_px"] for r in t2a]),
         "rms_iqr_no_adapt_px": _quantiles([r["rms_after_first_lap_px"] for r in t2n])[1],
         "rms_during_input_px": _median([r["rms_after_first_lap_input_px"] for r in t2a]),
         "rms_without_input_px": _median([r["rms_after_first_lap_no_input_px"] for r in t2a]),
@@ -726,6 +736,11 @@ def _iqr(q: list[float | None], unit: str = "s") -> str:
     return f"{_f(q[0])}–{_f(q[1], unit)}"
 
 
+def _ci(q: list[float] | None, unit: str = "s") -> str:
+    """``; 95 % CI of the median a–b unit`` for a table cell, or nothing when there is no CI."""
+    return "" if q is None else f"; 95 % CI of the median {_f(q[0])}–{_f(q[1], unit)}"
+
+
 def render_report(r: dict[str, Any]) -> str:
     """report.md from the results dict (every number here comes from ``r``; the paper's from ``PAPER``)."""
     t1, t2, dur, fig = r["task1"], r["task2"], r["durations_s"], r.get("figures", {})
@@ -768,7 +783,8 @@ def render_report(r: dict[str, Any]) -> str:
         f"from the target) | converged in {paper['task1_convergence_s']} s |"
     )
     L.append(
-        f"| time to \\|e\\| < 5 px, median of {n} (IQR) | {_f(t1['t5_median_s'], 's')} ({_iqr(t1['t5_iqr_s'])}) | "
+        f"| time to \\|e\\| < 5 px, median of {n} (IQR) | "
+        f"{_f(t1['t5_median_s'], 's')} ({_iqr(t1['t5_iqr_s'])}{_ci(t1.get('t5_median_ci_s'))}) | "
         f"{paper['task1_convergence_s']} s (one run) |"
     )
     L.append(
@@ -924,7 +940,8 @@ def render_report(r: dict[str, Any]) -> str:
     L.append(img("task2_error_comparison"))
     L.append("| quantity (after the first lap) | with adaptation | without | paper |\n|---|---|---|---|")
     L.append(
-        f"| RMS \\|e\\|, median of {n} (IQR) | {_f(t2['rms_px'], 'px')} ({_iqr(t2['rms_iqr_px'], 'px')}) | "
+        f"| RMS \\|e\\|, median of {n} (IQR) | {_f(t2['rms_px'], 'px')} ({_iqr(t2['rms_iqr_px'], 'px')}"
+        f"{_ci(t2.get('rms_median_ci_px'), 'px')}) | "
         f"{_f(t2['rms_no_adapt_px'], 'px')} ({_iqr(t2['rms_iqr_no_adapt_px'], 'px')}) | — |"
     )
     L.append(f"| max \\|e\\|, worst camera | {_f(t2['max_px'], 'px')} | {_f(t2['max_no_adapt_px'], 'px')} | — |")

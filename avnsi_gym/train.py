@@ -11,7 +11,8 @@ and writes into ``out_dir``:
 * ``checkpoints/rl_model_<steps>_steps.zip`` and ``checkpoints/rl_model_vecnormalize_<steps>_steps.pkl``;
 * ``eval/evaluations.npz`` (EvalCallback on held-out scenarios), ``eval/best_model.zip``;
 * ``learning_curve.csv`` (timesteps, training episode return), ``training.json`` (steps, wall time, seed);
-* ``tb/`` TensorBoard logs when ``tensorboard`` is importable.
+* ``tb/`` TensorBoard logs (``tensorboard`` is a dependency); without it, SB3's scalars go to
+  ``sb3_log/progress.csv`` instead (SB3 would otherwise leave an ``SB3-<date>`` folder in the temp dir).
 
 Every model, statistics and result file is written atomically (temporary file in the same folder, then
 ``os.replace``). ``resume=True`` continues from the newest checkpoint and its statistics with the step
@@ -435,6 +436,7 @@ def run_training(config_path: str | Path, out_dir: str | Path, resume: bool = Fa
         raise ValueError(f"{str(out)!r} already holds checkpoints; pass resume=True (--resume) or use another folder")
 
     import torch
+    from stable_baselines3.common.logger import configure as configure_logger
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -478,6 +480,8 @@ def run_training(config_path: str | Path, out_dir: str | Path, resume: bool = Fa
             policy_kwargs=_policy_kwargs(cfg.policy_kwargs),
             **cfg.hyperparams,
         )
+    if tb is None:
+        model.set_logger(configure_logger(str(out / "sb3_log"), ["csv"]))
     if eval_env is not None and tc.normalize:
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False, clip_obs=tc.clip_obs)
     before = int(model.num_timesteps)

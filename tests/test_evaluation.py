@@ -212,6 +212,9 @@ def test_bootstrap_ci():
     assert lo < x.mean() < hi and bootstrap_ci(x) == [lo, hi]  # fixed Generator seed
     lo, hi = bootstrap_ci([0] * 19 + [1])  # a rare event: finite, contains the mean
     assert 0.0 <= lo <= 0.05 <= hi <= 1.0
+    y = np.concatenate([x, [50.0, 60.0]])  # outliers move the mean's interval, hardly the median's
+    mlo, mhi = bootstrap_ci(y, statistic=np.median)
+    assert mlo <= np.median(y) <= mhi < 2.0 < bootstrap_ci(y)[1]
 
 
 def test_bad_names_raise_before_any_episode(tmp_path):

@@ -58,6 +58,11 @@ def test_results_json_has_the_paper_numbers(quick_run):
     assert 0.0 <= res["task1"]["adapt_faster_fraction"] <= 1.0
     assert res["task1"]["t1_median_s"] >= res["task1"]["t5_median_s"]
     assert res["task2"]["max_px"] >= res["task2"]["rms_px"] > 0
+    lo, hi = res["task2"]["rms_median_ci_px"]  # bootstrap CI of the median over the cameras
+    assert lo <= res["task2"]["rms_px"] <= hi
+    if res["task1"]["t5_median_ci_s"] is not None:
+        lo, hi = res["task1"]["t5_median_ci_s"]
+        assert lo <= res["task1"]["t5_median_s"] <= hi
     # the null-space input does not disturb the image task in the kinematic model
     assert res["task1"]["max_error_during_input_px"] < 1.0
     assert res["task1"]["seed0"]["adaptive"]["max_error_during_input_px"] is not None  # the run covers the input

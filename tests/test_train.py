@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import tempfile
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -50,8 +52,10 @@ def trained(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("train")
     cfg = _write(tmp, TINY)
     out = tmp / "run"
+    sb3_default_dirs = set(Path(tempfile.gettempdir()).glob("SB3-*"))
     summary = run_training(cfg, out, progress=False)
-    return {"tmp": tmp, "cfg": cfg, "out": out, "summary": summary}
+    leaked = set(Path(tempfile.gettempdir()).glob("SB3-*")) - sb3_default_dirs
+    return {"tmp": tmp, "cfg": cfg, "out": out, "summary": summary, "leaked": leaked}
 
 
 def _acts(op, env_id="avnsi_gym/NullSpaceReach-v0", scenario="clutter", steps=20):
@@ -82,6 +86,12 @@ def test_smoke_training_writes_files(trained):
     assert not list(out.rglob("*.tmp"))  # atomic writes leave no temporaries
     agent = json.loads((out / "agent.json").read_text())
     assert agent["residual_base"] == "repulsive" and agent["algo"] == "PPO"
+
+
+def test_training_logs_to_tensorboard_inside_the_run_folder(trained):
+    events = list((trained["out"] / "tb").rglob("events.out.tfevents.*"))
+    assert events and all(e.stat().st_size > 0 for e in events)
+    assert not trained["leaked"], f"SB3 wrote its default log folder outside the run: {trained['leaked']}"
 
 
 def test_checkpoint_and_folder_load_through_policy_operator(trained):
