@@ -1,5 +1,6 @@
 """``policy``: a stable-baselines3 model file as the operator."""
 
+import json
 import pickle
 
 import gymnasium as gym
@@ -82,13 +83,21 @@ def test_without_a_path_the_shipped_agent_is_loaded(env):
 
 
 def test_shipped_agent_acts_on_the_base_it_was_trained_with(env):
-    """The shipped residual agent was trained on the static repulsive field (no look-ahead): its base says so."""
-    op = make_operator("policy", env)
-    assert op.residual_base == "repulsive" and op.residual_base_config == "repulsive_static"
-    assert op.base.config.anticipation_s == 0.0
+    """agent.json's residual base and its config are the ones of the shipped training config, and the loaded
+    operator's base has exactly that operator config."""
+    import yaml
+
+    from avnsi_gym.operators.policy import default_agent_dir
     from avnsi_gym.operators.repulsive import RepulsiveOperator
 
-    assert RepulsiveOperator(env).config.anticipation_s > 0.0  # while the operator's default looks ahead
+    folder = default_agent_dir()
+    residual = yaml.safe_load((folder / "config.yaml").read_text())["residual"]
+    trained_on = residual.get("base_config") or None
+    assert json.loads((folder / "agent.json").read_text())["residual_base_config"] == trained_on
+    op = make_operator("policy", env)
+    assert op.residual_base == residual["base"] == "repulsive" and op.residual_base_config == trained_on
+    same = RepulsiveOperator(env) if trained_on is None else RepulsiveOperator(env, config=trained_on)
+    assert op.base.config == same.config
 
 
 def test_residual_base_config_reaches_the_base_and_bad_names_fail(env):

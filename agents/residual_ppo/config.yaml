@@ -3,12 +3,12 @@
 # observation plus the repulsive action. Reward: the env's own (configs/env/reach.yaml, track.yaml).
 algo: PPO
 policy: MlpPolicy
-n_envs: 4
+n_envs: 6
 vec_env: dummy            # dummy | subproc
 normalize: true           # VecNormalize on observations ...
 norm_reward: true         # ... and rewards
 clip_obs: 10.0
-total_timesteps: 200000
+total_timesteps: 240000
 seed: 0
 env_id: avnsi_gym/NullSpaceReach-v0
 max_episode_steps: 900    # train episodes: 30 s (covers the moving obstacles' 6-28 s)
@@ -17,11 +17,13 @@ torch_threads: 1
 residual:
   base: repulsive
   scale: 0.3
-  base_config: repulsive_static   # the static field the shipped agent was trained on; "" = repulsive.yaml (look-ahead)
-scenarios:                # cycled across the n_envs envs
+  base_config: ""   # "" = configs/operators/repulsive.yaml (with look-ahead); e.g. repulsive_static for the field without it
+scenarios:                # cycled across the n_envs envs: half the envs are moving_human (every held-out collision is there)
+  - {scenario: moving_human, scenario_split: train}
   - {scenario: clutter, scenario_split: train}
   - {scenario: moving_human, scenario_split: train}
   - {scenario: paper_task2_toolbox, env_id: avnsi_gym/NullSpaceTrack-v0}
+  - {scenario: moving_human, scenario_split: train}
   - {scenario: paper_task1_coworker}
 eval:
   scenarios:

@@ -21,7 +21,7 @@ the source tree's ``agents``).
 observation followed by the ``repulsive`` operator's action ``a_r`` and the intent is
 ``clip(a_r + s * a, -1, 1)``; :class:`ResidualWrapper` does the same around an env for training.
 ``residual_base_config`` (``agent.json``'s key of the same name) names the base's operator config, so an
-agent acts on the base it was trained with (the shipped agent: ``repulsive_static``).
+agent acts on the base it was trained with (None: the operator's default config; the shipped agent's).
 
 stable-baselines3 (and torch) are imported when the operator is built, not when
 ``avnsi_gym`` is imported.
