@@ -18,11 +18,13 @@ ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 def trained(tmp_path_factory):
     """A tiny PPO (128 steps) and its VecNormalize statistics, saved to a temp folder."""
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     out = tmp_path_factory.mktemp("policy")
     env = FlattenObservation(gym.make(ENV_ID))
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=2, seed=0, device="cpu")
+    model.set_logger(Logger(folder=None, output_formats=[]))  # not SB3's default SB3-<date> temp folder
     model.learn(128)
     model.save(out / "ppo.zip")
     env.close()
