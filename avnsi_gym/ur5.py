@@ -37,41 +37,46 @@ MAX_JOINT_EFFORT_NM = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
 LINK_MASS_KG = np.array([3.7, 8.393, 2.33, 1.219, 1.219, 0.1879])
 
 
-def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
-    """Homogeneous transform of one standard-DH link."""
+def dh_transform(theta: float | np.ndarray, d: float, a: float, alpha: float) -> np.ndarray:
+    """Homogeneous transform of one standard-DH link: (4, 4), or (..., 4, 4) for an array of angles."""
+    theta = np.asarray(theta, dtype=float)
     ct, st = np.cos(theta), np.sin(theta)
     ca, sa = np.cos(alpha), np.sin(alpha)
-    return np.array(
-        [
-            [ct, -st * ca, st * sa, a * ct],
-            [st, ct * ca, -ct * sa, a * st],
-            [0.0, sa, ca, d],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+    T = np.zeros(theta.shape + (4, 4))
+    T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = sa, ca, d
+    T[..., 3, 3] = 1.0
+    return T
 
 
 def fk_dh_frames(q: np.ndarray) -> list[np.ndarray]:
-    """Frames 0..6 of the DH chain in the base frame (frame 6 is the flange)."""
-    q = np.asarray(q, dtype=float).reshape(N_JOINTS)
-    frames = [np.eye(4)]
+    """Frames 0..6 of the DH chain in the base frame (frame 6 is the flange).
+
+    ``q`` is (6,) or a batch (..., 6); each frame is then (4, 4) or (..., 4, 4).
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (N_JOINTS,):
+        raise ValueError(f"q must have {N_JOINTS} joint angles in its last axis, got shape {q.shape}")
+    frames = [np.zeros(q.shape[:-1] + (4, 4)) + np.eye(4)]
     for i in range(N_JOINTS):
-        frames.append(frames[-1] @ dh_transform(q[i], DH_D_M[i], DH_A_M[i], DH_ALPHA_RAD[i]))
+        frames.append(frames[-1] @ dh_transform(q[..., i], DH_D_M[i], DH_A_M[i], DH_ALPHA_RAD[i]))
     return frames
 
 
 def fk_dh(q: np.ndarray) -> np.ndarray:
-    """Flange origin (the marker point r) in the base frame [m]."""
-    return fk_dh_frames(q)[-1][:3, 3].copy()
+    """Flange origin (the marker point r) in the base frame [m]: (3,), or (..., 3) for a batch of q."""
+    return fk_dh_frames(q)[-1][..., :3, 3].copy()
 
 
-def position_jacobian_dh(q: np.ndarray) -> np.ndarray:
-    """3x6 geometric position Jacobian of the flange origin [m/rad]."""
-    frames = fk_dh_frames(q)
-    p = frames[-1][:3, 3]
-    jac = np.zeros((3, N_JOINTS))
+def position_jacobian_dh(q: np.ndarray, frames: list[np.ndarray] | None = None) -> np.ndarray:
+    """3x6 geometric position Jacobian of the flange origin [m/rad]; (..., 3, 6) for a batch of q.
+
+    ``frames``: ``fk_dh_frames(q)`` if the caller has them already.
+    """
+    frames = fk_dh_frames(q) if frames is None else frames
+    p = frames[-1][..., :3, 3]
+    jac = np.zeros(p.shape[:-1] + (3, N_JOINTS))
     for i in range(N_JOINTS):
-        z = frames[i][:3, 2]
-        o = frames[i][:3, 3]
-        jac[:, i] = np.cross(z, p - o)
+        jac[..., :, i] = np.cross(frames[i][..., :3, 2], p - frames[i][..., :3, 3])
     return jac

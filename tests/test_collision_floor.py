@@ -79,9 +79,10 @@ def test_newton_project_converges_onto_r(floor, rng):
     np.testing.assert_allclose(err, [np.linalg.norm(ur5.fk_dh(qi) - r) for qi in q], atol=1e-12)
 
 
-def test_fk_batch_matches_ur5(floor, rng):
+def test_fk_batch_matches_ur5(rng):
+    """The batched FK the search uses (avnsi_gym.ur5 on a (N, 6) batch) equals the per-posture FK."""
     Q = rng.uniform(-np.pi, np.pi, (10, 6))
-    frames = floor.fk_batch(Q)
+    frames = ur5.fk_dh_frames(Q)
     for k, q in enumerate(Q):
         for F, ref in zip(frames, ur5.fk_dh_frames(q), strict=True):
             np.testing.assert_allclose(F[k], ref, atol=1e-12)

@@ -75,39 +75,12 @@ GRID, DENSE_GRID, N_RANDOM, N_REFINE = 2000, 8000, 1000, 20
 SEARCH_SEED = 12345
 
 
-# -- vectorised UR5 kinematics (standard DH, as avnsi_gym.ur5) ------------------------------------------------------
+# -- UR5 inverse kinematics, batched (the forward kinematics is avnsi_gym.ur5, which takes batches of q) --------------
 
 
 def dh_batch(theta: np.ndarray, i: int) -> np.ndarray:
     """(N, 4, 4) DH transforms of joint ``i`` at the angles ``theta`` (N,)."""
-    n = theta.shape[0]
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = math.cos(ALPHA[i]), math.sin(ALPHA[i])
-    T = np.zeros((n, 4, 4))
-    T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 0, 3] = ct, -st * ca, st * sa, A[i] * ct
-    T[:, 1, 0], T[:, 1, 1], T[:, 1, 2], T[:, 1, 3] = st, ct * ca, -ct * sa, A[i] * st
-    T[:, 2, 1], T[:, 2, 2], T[:, 2, 3] = sa, ca, D[i]
-    T[:, 3, 3] = 1.0
-    return T
-
-
-def fk_batch(q: np.ndarray) -> list[np.ndarray]:
-    """Frames 0..6 of the DH chain for each row of ``q`` (N, 6): a list of seven (N, 4, 4); frame 6 is the flange."""
-    n = q.shape[0]
-    frames = [np.broadcast_to(np.eye(4), (n, 4, 4))]
-    for i in range(ur5.N_JOINTS):
-        frames.append(frames[-1] @ dh_batch(q[:, i], i))
-    return frames
-
-
-def pos_jac_batch(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Flange positions (N, 3) and geometric position Jacobians (N, 3, 6) for each row of ``q``."""
-    frames = fk_batch(q)
-    p = frames[-1][:, :3, 3]
-    J = np.empty((q.shape[0], 3, ur5.N_JOINTS))
-    for i in range(ur5.N_JOINTS):
-        J[:, :, i] = np.cross(frames[i][:, :3, 2], p - frames[i][:, :3, 3])
-    return p, J
+    return ur5.dh_transform(theta, D[i], A[i], ALPHA[i])
 
 
 def newton_project(q: np.ndarray, r: np.ndarray, iters: int = 40, lam: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
@@ -119,15 +92,15 @@ def newton_project(q: np.ndarray, r: np.ndarray, iters: int = 40, lam: float = 1
     q = np.array(q, dtype=float)
     eye = lam * np.eye(3)[None]
     for _ in range(iters):
-        p, J = pos_jac_batch(q)
+        frames = ur5.fk_dh_frames(q)
+        p, J = frames[-1][:, :3, 3], ur5.position_jacobian_dh(q, frames)
         e = r[None, :] - p
         Jt = J.transpose(0, 2, 1)
         step = (Jt @ np.linalg.solve(J @ Jt + eye, e[:, :, None]))[:, :, 0]
         nrm = np.linalg.norm(step, axis=1, keepdims=True)
         step *= np.minimum(1.0, 0.5 / np.maximum(nrm, 1e-12))  # trust region 0.5 rad
         q += step
-    p = fk_batch(q)[-1][:, :3, 3]
-    return q, np.linalg.norm(p - r[None, :], axis=1)
+    return q, np.linalg.norm(ur5.fk_dh(q) - r[None, :], axis=1)
 
 
 def fibonacci_sphere(m: int) -> np.ndarray:
@@ -191,7 +164,7 @@ def ik_axis(r: np.ndarray, n: np.ndarray) -> np.ndarray:
 def ordering_key(Q: np.ndarray, segments: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     """Cheap clearance proxy (N,): minimum distance of the DH frame origins 1..6 and their midpoints to the obstacle
     axis segments ``(a, b)``. Postures are scanned largest first."""
-    frames = fk_batch(Q)
+    frames = ur5.fk_dh_frames(Q)
     P = np.stack([frames[i][:, :3, 3] for i in range(1, 7)], 1)
     P = np.concatenate([P, 0.5 * (P[:, 1:] + P[:, :-1])], 1)  # (N, 11, 3)
     best = np.full(Q.shape[0], np.inf)
@@ -290,7 +263,7 @@ class PostureChecker:
                 if p.distance_m < dmin + 0.02:
                     w = math.exp(-(p.distance_m - dmin) / 0.005)
                     g += w * (p.normal @ world.link_point_jacobian(p.link, p.point_on_link_m))
-            J = pos_jac_batch(q[None])[1][0]
+            J = ur5.position_jacobian_dh(q)
             g = (np.eye(ur5.N_JOINTS) - np.linalg.pinv(J) @ J) @ g
             gn = float(np.linalg.norm(g))
             if gn < 1e-9:
