@@ -64,9 +64,8 @@ from avnsi_gym.evaluation import DEFAULT_ENV_ID, SPLIT_PREFIX, episode_seed, res
 from avnsi_gym.io import atomic_write_json  # noqa: E402
 from avnsi_gym.operators import make_operator  # noqa: E402
 from avnsi_gym.sim import BulletWorld  # noqa: E402
+from avnsi_gym.ur5 import fibonacci_sphere, ik_axis  # noqa: E402,F401  (re-exported for the tests)
 
-D, A, ALPHA = ur5.DH_D_M, ur5.DH_A_M, ur5.DH_ALPHA_RAD
-TWO_PI = 2.0 * np.pi
 LINKS = ("shoulder", "upper_arm", "forearm", "wrist1", "wrist2", "wrist3")
 #: PyBullet closest-point query radius [m]; a link with nothing closer reports this distance
 QUERY_RADIUS_M = 0.3
@@ -75,12 +74,7 @@ GRID, DENSE_GRID, N_RANDOM, N_REFINE = 2000, 8000, 1000, 20
 SEARCH_SEED = 12345
 
 
-# -- UR5 inverse kinematics, batched (the forward kinematics is avnsi_gym.ur5, which takes batches of q) --------------
-
-
-def dh_batch(theta: np.ndarray, i: int) -> np.ndarray:
-    """(N, 4, 4) DH transforms of joint ``i`` at the angles ``theta`` (N,)."""
-    return ur5.dh_transform(theta, D[i], A[i], ALPHA[i])
+# -- projection onto fk(q) = r (the closed-form IK and the batched FK are avnsi_gym.ur5's) -------------------------
 
 
 def newton_project(q: np.ndarray, r: np.ndarray, iters: int = 40, lam: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
@@ -101,64 +95,6 @@ def newton_project(q: np.ndarray, r: np.ndarray, iters: int = 40, lam: float = 1
         step *= np.minimum(1.0, 0.5 / np.maximum(nrm, 1e-12))  # trust region 0.5 rad
         q += step
     return q, np.linalg.norm(ur5.fk_dh(q) - r[None, :], axis=1)
-
-
-def fibonacci_sphere(m: int) -> np.ndarray:
-    """``m`` nearly uniform unit vectors (m, 3) on the sphere (Fibonacci lattice)."""
-    k = np.arange(m) + 0.5
-    z = 1.0 - 2.0 * k / m
-    phi = np.pi * (1.0 + 5.0**0.5) * k
-    s = np.sqrt(1.0 - z * z)
-    return np.stack([s * np.cos(phi), s * np.sin(phi), z], 1)
-
-
-def ik_axis(r: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Every q with flange origin ``r`` and flange z-axis ``n`` (rows of (M, 3) unit vectors), angles in [-pi, pi).
-
-    The closed-form UR5 solution (shoulder, wrist 2 and elbow branches: up to 8 per direction); the rotation about
-    the flange axis is fixed by an arbitrary x-axis perpendicular to ``n`` -- it does not move r or any link but
-    wrist 3, whose collision shape is symmetric about that axis. Unreachable branches are dropped. Returns (K, 6).
-    """
-    d4, d6 = D[3], D[5]
-    a2, a3 = A[1], A[2]
-    m = n.shape[0]
-    ref = np.where(np.abs(n[:, 2:3]) < 0.9, np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]]))
-    x6 = np.cross(ref, n)
-    x6 /= np.linalg.norm(x6, axis=1, keepdims=True)
-    y6 = np.cross(n, x6)
-    T06 = np.zeros((m, 4, 4))
-    T06[:, :3, 0], T06[:, :3, 1], T06[:, :3, 2], T06[:, :3, 3] = x6, y6, n, r
-    T06[:, 3, 3] = 1.0
-    p5 = r[None, :] - d6 * n  # wrist centre (frame-5 origin)
-    rho = np.hypot(p5[:, 0], p5[:, 1])
-    reach0 = rho > d4 + 1e-9
-    base = np.arctan2(p5[:, 1], p5[:, 0])
-    acos1 = np.arccos(np.clip(d4 / np.maximum(rho, 1e-12), -1.0, 1.0))
-    sols = []
-    for s1 in (1, -1):
-        q1 = base + s1 * acos1 + np.pi / 2
-        s1_, c1_ = np.sin(q1), np.cos(q1)
-        c5 = (r[0] * s1_ - r[1] * c1_ - d4) / d6
-        reach1 = reach0 & (np.abs(c5) <= 1.0 + 1e-12)
-        for s5 in (1, -1):
-            q5 = s5 * np.arccos(np.clip(c5, -1.0, 1.0))
-            sn5 = np.sin(q5)
-            sn5 = np.where(np.abs(sn5) < 1e-9, 1e-9, sn5)
-            q6 = np.arctan2((-y6[:, 0] * s1_ + y6[:, 1] * c1_) / sn5, (x6[:, 0] * s1_ - x6[:, 1] * c1_) / sn5)
-            T46 = dh_batch(q5, 4) @ dh_batch(q6, 5)
-            T14 = np.linalg.inv(dh_batch(q1, 0)) @ T06 @ np.linalg.inv(T46)
-            # T14 = T12 T23 T34: frame-4 origin in frame 1 is a2 (c2, s2) + a3 (c23, s23) in x, y (and d4 in z)
-            px, py = T14[:, 0, 3], T14[:, 1, 3]
-            phi = np.arctan2(T14[:, 1, 0], T14[:, 0, 0])  # q2 + q3 + q4
-            c3 = (px * px + py * py - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
-            reach = reach1 & (np.abs(c3) <= 1.0 + 1e-12)
-            for s3 in (1, -1):
-                q3 = s3 * np.arccos(np.clip(c3, -1.0, 1.0))
-                q2 = np.arctan2(py, px) - np.arctan2(a3 * np.sin(q3), a2 + a3 * np.cos(q3))
-                q4 = phi - q2 - q3
-                sols.append(np.stack([q1, q2, q3, q4, q5, q6], 1)[reach])
-    q = np.concatenate(sols, 0)
-    return (q + np.pi) % TWO_PI - np.pi
 
 
 def ordering_key(Q: np.ndarray, segments: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:

@@ -24,8 +24,8 @@ from avnsi_gym import ur5  # noqa: E402
 OUT = ROOT / "envs" / "assets" / "ur5" / "ur5.urdf"
 
 # joint-housing cylinder (radius, length) [m] of each link's own joint, and tube radius [m]
-HOUSING = [(0.060, 0.120), (0.060, 0.135), (0.050, 0.120), (0.045, 0.100), (0.045, 0.100), (0.045, 0.060)]
-TUBE_RADIUS = [0.055, 0.054, 0.040, 0.040, 0.040, 0.040]
+HOUSING = ur5.LINK_HOUSING_M
+TUBE_RADIUS = ur5.LINK_TUBE_RADIUS_M
 COLORS = ["0.55 0.60 0.65 1", "0.30 0.50 0.80 1"]
 
 

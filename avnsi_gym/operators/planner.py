@@ -1,0 +1,144 @@
+"""``planner``: a surrogate operator that plans the null-space motion around moving obstacles.
+
+When an obstacle starts moving, or changes velocity, while the image target is fixed (a ``setpoint`` task, so
+the image task holds the flange point r), the operator extrapolates every moving obstacle at its present
+velocity over ``horizon_s`` and plans a path on the self-motion manifold of r that keeps the arm the largest
+margin away from them at the intent's speed limit (:func:`avnsi_gym.planning.plan_null_space_path`); the intent
+then tracks that path, ``d = c_d (q_dot_ref + track_gain_1_s (q_ref - q))`` (joint 6 left alone), which the
+null-space projector passes unchanged because the path keeps r. Everywhere else -- no moving obstacle, a moving
+image target, no feasible path, or the plan's horizon run out -- the intent is the ``fallback`` potential field's
+(``repulsive``: the potential field with look-ahead and the pull-back to the nominal posture).
+
+Like ``repulsive``, the operator reads the obstacles' present pose and velocity from the env (what a person
+sees); it never reads their future.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from avnsi_gym import ur5
+from avnsi_gym.config import ConfigError, field, load_config
+from avnsi_gym.control.linalg import saturate
+from avnsi_gym.operators.base import register_operator
+from avnsi_gym.operators.repulsive import RepulsiveOperator
+from avnsi_gym.planning import CapsuleTrack, NullSpacePlan, plan_null_space_path
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Settings of the planning operator (``configs/operators/planner.yaml``)."""
+
+    fallback: str = "repulsive"
+    horizon_s: float = field(15.0, lo=0.1, hi=120.0)
+    sample_s: float = field(0.1, lo=0.01, hi=10.0)
+    step_s: float = field(0.5, lo=0.01, hi=10.0)
+    n_directions: int = field(1500, lo=10, hi=100_000)
+    speed_fraction: float = field(1.0, lo=0.01, hi=10.0)
+    margins_m: list[float] = field([0.12, 0.09, 0.06, 0.04, 0.02, 0.0], lo=-1.0, hi=1.0)
+    track_gain_1_s: float = field(2.0, lo=0.0, hi=100.0)
+    goal_weight: float = field(2.0, lo=0.0, hi=1e3)
+    self_margin_m: float = field(0.01, lo=-1.0, hi=1.0)
+
+    def validate(self) -> None:
+        per = self.step_s / self.sample_s
+        if abs(per - round(per)) > 1e-9:
+            raise ConfigError(f"key 'step_s' ({self.step_s}) must be a whole multiple of 'sample_s' ({self.sample_s})")
+        if self.horizon_s < self.step_s:
+            raise ConfigError(f"key 'horizon_s' ({self.horizon_s}) must be at least 'step_s' ({self.step_s})")
+        if not self.margins_m:
+            raise ConfigError("key 'margins_m' needs at least one margin")
+
+
+def _half_axis_and_radius(spec: Any, rotation: np.ndarray) -> tuple[np.ndarray, float]:
+    """The capsule bounding an obstacle shape: half its axis (world frame) [m] and its radius [m]."""
+    if spec.shape in ("capsule", "cylinder"):  # a cylinder lies inside the capsule of its radius and axis
+        return rotation[:, 2] * (spec.length_m / 2.0), float(spec.radius_m)
+    if spec.shape == "sphere":
+        return np.zeros(3), float(spec.radius_m)
+    return np.zeros(3), float(np.linalg.norm(spec.half_extents_m))  # a box: its circumscribed sphere
+
+
+@register_operator("planner")
+class PlannerOperator:
+    """Plans around moving obstacles, else defers to a potential field; ``config``: preset, path or mapping."""
+
+    def __init__(self, env: Any, config: Any = "planner", overrides: dict | None = None):
+        self.env = env.unwrapped
+        self.config = load_config(PlannerConfig, "operators", config, overrides)
+        self.fallback = RepulsiveOperator(env, config=self.config.fallback)
+        self.d_max_rad_s = float(self.env.d_max_rad_s)
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        self.fallback.reset(seed)
+        self.plan: NullSpacePlan | None = None
+        self._key: np.ndarray | None = None  #: the moving obstacles' velocities the plan (or failed plan) was made for
+        self.plans_made = 0
+        self.plans_failed = 0
+
+    def _moving(self) -> list[tuple[Any, np.ndarray]]:
+        t = self.env.t_s
+        out = []
+        for o in self.env.obstacles:
+            if o.moving:
+                v = o.velocity(t)
+                if float(v @ v) > 0.0:
+                    out.append((o, v))
+        return out
+
+    def _replan(self, q: np.ndarray, moving: list[tuple[Any, np.ndarray]]) -> None:
+        cfg, env = self.config, self.env
+        t_rel = np.arange(int(round(cfg.horizon_s / cfg.sample_s)) + 1) * cfg.sample_s
+        tracks = []
+        for o, v in moving:
+            half, radius = _half_axis_and_radius(o.spec, env.world.obstacle_rotation(o.body_id))
+            tracks.append(CapsuleTrack.extrapolated(o.position(env.t_s), v, half, radius, t_rel))
+        c_d = float(env.controller_config.c_d)
+        self.plan = plan_null_space_path(
+            q,
+            env.world.marker_position_m(),
+            env.t_s,
+            tracks,
+            cfg.sample_s,
+            v_max_rad_s=cfg.speed_fraction * self.d_max_rad_s / c_d,
+            step_s=cfg.step_s,
+            n_directions=cfg.n_directions,
+            margins_m=tuple(cfg.margins_m),
+            q_goal=self.fallback.q_nominal,
+            goal_weight=cfg.goal_weight,
+            self_margin_m=cfg.self_margin_m,
+        )
+        self.plans_made += 1
+        self.plans_failed += self.plan is None
+
+    def intent_rad_s(self, info: dict[str, Any]) -> np.ndarray:
+        """The intent [rad/s]: tracking the plan while one is active, else the field's."""
+        q = np.asarray(info["q"], dtype=float)
+        d_fallback = self.fallback.intent_rad_s(info)  # always: keeps the field's nominal posture and filter current
+        moving = self._moving() if self.env.config.task == "setpoint" else []
+        if not moving:
+            self.plan, self._key = None, None
+            return d_fallback
+        key = np.concatenate([v for _, v in moving])
+        changed = self._key is None or key.shape != self._key.shape or np.abs(key - self._key).max() > 1e-9
+        if changed or (self.plan is not None and self.plan.reference(self.env.t_s)[2]):
+            self._key = key
+            self._replan(q, moving)
+        if self.plan is None:
+            return d_fallback
+        q_ref, q_dot_ref, done = self.plan.reference(self.env.t_s)
+        if done:
+            return d_fallback
+        c_d = float(self.env.controller_config.c_d)
+        d = c_d * (q_dot_ref + self.config.track_gain_1_s * (q_ref - q))
+        d[ur5.N_JOINTS - 1] = 0.0
+        self.fallback._d_filtered = d.copy()  # the field's filter starts from here when the plan hands back
+        return d
+
+    def act(self, obs, info) -> np.ndarray:
+        a, _, _ = saturate(self.intent_rad_s(info) / self.d_max_rad_s, 1.0)
+        return a.astype(np.float32)

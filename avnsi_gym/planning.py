@@ -1,0 +1,259 @@
+"""Null-space path planning around moving obstacles: pure numpy/scipy, no PyBullet.
+
+While the image task holds the flange point r, the arm can only move along the self-motion manifold
+``{q : fk(q) = r}`` (3-dim: the flange axis direction, 2 dims, and the rotation about it, which moves
+nothing but wrist 3). :func:`plan_null_space_path` samples that manifold with the closed-form UR5 IK
+(:func:`avnsi_gym.ur5.ik_axis` over a Fibonacci sphere of flange axes, every branch), and searches a
+time-expanded graph over the samples for a path from the present posture that keeps every link at least a
+margin away from obstacles whose motion over the horizon is given (e.g. extrapolated at their present
+velocity), moving no joint faster than a speed limit. Margins are tried largest first; among the paths
+at the largest feasible margin it returns the one of least joint travel, ending near a goal posture.
+
+**Arm model.** Each moving link is two capsules that contain the URDF's cylinders
+(:data:`avnsi_gym.ur5.LINK_HOUSING_M`, :data:`~avnsi_gym.ur5.LINK_TUBE_RADIUS_M`): the joint housing
+(its axis segment, of the housing's length) and the tube between the link's joint origin and the next.
+A capsule contains its cylinder, so the model's clearance is never larger than PyBullet's (it is smaller
+by at most a housing radius, near a housing's end). Obstacles are capsules too (a sphere is a capsule of
+zero length). Samples whose links three or more apart come closer than ``self_margin_m``, or whose
+links below the shoulder reach under the bench top (z = 0), are dropped.
+
+**Time graph.** Time is cut into steps of ``step_s``; a sample is *free* in a step when its clearance at
+every obstacle sample time inside the step (every ``sample_s``) is at least the margin; the arm may move
+from sample i to j in one step when both are free in it and no joint differs by more than
+``v_max_rad_s * step_s`` (Chebyshev distance on the wrapped angles, joint 6 ignored). The plan's
+waypoints are the samples at the step boundaries, joined linearly in joint space.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from avnsi_gym import ur5
+
+#: per arm capsule (12: housing then tube, shoulder .. wrist 3): the link index and the radius [m]
+CAPSULE_LINK = np.repeat(np.arange(ur5.N_JOINTS), 2)
+CAPSULE_RADIUS_M = np.array([[h[0], t] for h, t in zip(ur5.LINK_HOUSING_M, ur5.LINK_TUBE_RADIUS_M, strict=True)])
+CAPSULE_RADIUS_M = CAPSULE_RADIUS_M.reshape(-1)
+_HOUSING_HALF_M = np.array([h[1] / 2.0 for h in ur5.LINK_HOUSING_M])
+#: capsule pairs on links three or more apart (the env's self-collision rule)
+SELF_CAPSULE_PAIRS = np.array(
+    [(a, b) for a in range(12) for b in range(12) if CAPSULE_LINK[b] - CAPSULE_LINK[a] >= 3], dtype=int
+)
+
+
+def wrap_rad(x: np.ndarray) -> np.ndarray:
+    """Angles wrapped into [-pi, pi)."""
+    return (np.asarray(x) + np.pi) % ur5.TWO_PI - np.pi
+
+
+def arm_capsules(q: np.ndarray) -> np.ndarray:
+    """End points (N, 12, 2, 3) [m] of the arm's capsule axes for a batch of postures ``q`` (N, 6) (radii:
+    :data:`CAPSULE_RADIUS_M`). Link i's housing is centred on frame i-1's origin along its z axis (joint i's
+    axis); its tube runs from that origin to frame i's."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    fr = ur5.fk_dh_frames(q)
+    segs = []
+    for i in range(ur5.N_JOINTS):
+        o, z = fr[i][:, :3, 3], fr[i][:, :3, 2]
+        segs.append(np.stack([o - _HOUSING_HALF_M[i] * z, o + _HOUSING_HALF_M[i] * z], 1))
+        segs.append(np.stack([o, fr[i + 1][:, :3, 3]], 1))
+    return np.stack(segs, 1)
+
+
+def segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """Distance between segments [p1, q1] and [p2, q2] (arrays of points, last axis 3, broadcast) [m].
+
+    The closest-point computation of Ericson, *Real-Time Collision Detection*, 5.1.9, vectorised; degenerate
+    segments (points) are handled.
+    """
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e = (d1 * d1).sum(-1), (d2 * d2).sum(-1)
+    b, c, f = (d1 * d2).sum(-1), (d1 * r).sum(-1), (d2 * r).sum(-1)
+    eps = 1e-12
+    denom = a * e - b * b
+    s = np.where(denom > eps, np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0), 0.0)
+    t = (b * s + f) / np.maximum(e, eps)
+    s = np.where(t < 0.0, np.clip(-c / np.maximum(a, eps), 0.0, 1.0), s)
+    s = np.where(t > 1.0, np.clip((b - c) / np.maximum(a, eps), 0.0, 1.0), s)
+    t = np.clip(t, 0.0, 1.0)
+    point2, point1 = e <= eps, a <= eps
+    s = np.where(point2, np.clip(-c / np.maximum(a, eps), 0.0, 1.0), s)  # the second segment is a point
+    t = np.where(point2, 0.0, t)
+    s = np.where(point1, 0.0, s)  # the first is a point
+    t = np.where(point1 & ~point2, np.clip(f / np.maximum(e, eps), 0.0, 1.0), t)
+    return np.linalg.norm(p1 + s[..., None] * d1 - (p2 + t[..., None] * d2), axis=-1)
+
+
+def capsule_clearance_m(segs: np.ndarray, a: np.ndarray, b: np.ndarray, radius_m: float) -> np.ndarray:
+    """Per posture and obstacle sample, the arm's clearance [m] to a capsule obstacle (axis a-b, radius).
+
+    ``segs``: (N, 12, 2, 3) from :func:`arm_capsules`; ``a``, ``b``: (S, 3) obstacle axis ends at S sample
+    times. Returns (N, S): the minimum over the 12 arm capsules of the surface distance (negative: overlap).
+    """
+    d = segment_distance(segs[:, None, :, 0], segs[:, None, :, 1], a[None, :, None], b[None, :, None])
+    return (d - CAPSULE_RADIUS_M - radius_m).min(axis=2)
+
+
+def self_clearance_m(segs: np.ndarray) -> np.ndarray:
+    """(N,) smallest surface distance [m] between arm capsules on links three or more apart."""
+    i, j = SELF_CAPSULE_PAIRS[:, 0], SELF_CAPSULE_PAIRS[:, 1]
+    d = segment_distance(segs[:, i, 0], segs[:, i, 1], segs[:, j, 0], segs[:, j, 1])
+    return (d - CAPSULE_RADIUS_M[i] - CAPSULE_RADIUS_M[j]).min(axis=1)
+
+
+@dataclass(frozen=True)
+class CapsuleTrack:
+    """An obstacle over the planning horizon: its axis ends ``a_m``, ``b_m`` (S, 3) at the sample times, radius."""
+
+    a_m: np.ndarray
+    b_m: np.ndarray
+    radius_m: float
+
+    @classmethod
+    def extrapolated(
+        cls, position_m: np.ndarray, velocity_m_s: np.ndarray, half_axis_m: np.ndarray, radius_m: float, t_s: np.ndarray
+    ) -> CapsuleTrack:
+        """Moving at constant velocity: centre ``position_m + velocity_m_s t`` at the times ``t_s`` (S,) from now;
+        axis ends at the centre +- ``half_axis_m`` (zero for a sphere)."""
+        t = np.asarray(t_s, float)[:, None]
+        c = np.asarray(position_m, float)[None] + t * np.asarray(velocity_m_s, float)[None]
+        h = np.asarray(half_axis_m, float)[None]
+        return cls(c - h, c + h, float(radius_m))
+
+
+@dataclass
+class NullSpacePlan:
+    """Joint-space waypoints ``q_rad`` (K, 6) at absolute times ``t_s`` (K,), joined linearly."""
+
+    t_s: np.ndarray
+    q_rad: np.ndarray
+    margin_m: float  #: the clearance margin the search met (arm capsule model)
+    info: dict[str, Any]
+
+    def reference(self, t_s: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """``(q_ref, q_dot_ref, done)`` at time ``t_s``: the linear interpolation and its slope [rad/s]; after the
+        last waypoint, that waypoint, zero and True."""
+        ts = self.t_s
+        if t_s >= ts[-1]:
+            return self.q_rad[-1].copy(), np.zeros(ur5.N_JOINTS), True
+        k = max(int(np.searchsorted(ts, t_s, side="right")) - 1, 0)
+        dt = ts[k + 1] - ts[k]
+        v = (self.q_rad[k + 1] - self.q_rad[k]) / dt
+        return self.q_rad[k] + (t_s - ts[k]) * v, v, False
+
+
+def self_motion_samples(
+    r_m: np.ndarray, q_now: np.ndarray, n_directions: int, self_margin_m: float = 0.01
+) -> np.ndarray:
+    """Postures with flange origin ``r_m``: row 0 is ``q_now`` (wrapped), then the IK solutions for ``n_directions``
+    flange axes (every branch) with joint 6 set to ``q_now``'s, without self-collision (capsule model, links three
+    or more apart at least ``self_margin_m`` apart) and above the bench top (links 2..6). Angles in [-pi, pi)."""
+    q_now = np.asarray(q_now, dtype=float)
+    Q = ur5.ik_axis(np.asarray(r_m, float), ur5.fibonacci_sphere(n_directions))
+    Q = Q[np.linalg.norm(ur5.fk_dh(Q) - np.asarray(r_m)[None], axis=1) < 1e-6]
+    Q[:, 5] = wrap_rad(q_now[5])
+    segs = arm_capsules(Q)
+    low = (segs[:, 2:, :, 2].min(axis=2) - CAPSULE_RADIUS_M[2:]).min(axis=1)
+    keep = (self_clearance_m(segs) > self_margin_m) & (low > 0.0)
+    return np.concatenate([wrap_rad(q_now)[None], Q[keep]], 0)
+
+
+def plan_null_space_path(
+    q_now: np.ndarray,
+    r_m: np.ndarray,
+    t_now_s: float,
+    tracks: list[CapsuleTrack],
+    sample_s: float,
+    *,
+    v_max_rad_s: float,
+    step_s: float = 0.5,
+    n_directions: int = 1500,
+    margins_m: tuple[float, ...] = (0.12, 0.09, 0.06, 0.04, 0.02, 0.0),
+    q_goal: np.ndarray | None = None,
+    goal_weight: float = 2.0,
+    self_margin_m: float = 0.01,
+) -> NullSpacePlan | None:
+    """The path of least joint travel that keeps the largest feasible margin from the obstacle ``tracks``.
+
+    ``tracks`` hold the obstacles at the times ``t_now_s + k sample_s`` (k = 0 .. S-1, the same S for every
+    track); the horizon is (S-1) ``sample_s``. The path starts at ``q_now`` and, among the feasible end points,
+    ends at the one minimising travel + ``goal_weight`` x the L1 distance to ``q_goal`` (default ``q_now``).
+    Returns None when no path exists even at the smallest margin (the arm cannot keep clear over the horizon).
+    """
+    tic = time.perf_counter()
+    q_now = np.asarray(q_now, dtype=float)
+    if not tracks:
+        raise ValueError("plan_null_space_path needs at least one obstacle track")
+    n_samples = tracks[0].a_m.shape[0]
+    if any(tr.a_m.shape != (n_samples, 3) or tr.b_m.shape != (n_samples, 3) for tr in tracks):
+        raise ValueError("every track needs (S, 3) axis ends for the same S sample times")
+    per = int(round(step_s / sample_s))
+    if per < 1 or abs(per * sample_s - step_s) > 1e-9:
+        raise ValueError(f"step_s ({step_s} s) must be a whole multiple of sample_s ({sample_s} s)")
+    n_steps = (n_samples - 1) // per
+    if n_steps < 1:
+        raise ValueError("the tracks are shorter than one planning step")
+    Q = self_motion_samples(r_m, q_now, n_directions, self_margin_m)
+    segs = arm_capsules(Q)
+    n = len(Q)
+    C = np.full((n, n_samples), np.inf)
+    chunk = max(1, 200_000 // max(n, 1))
+    for tr in tracks:
+        for s0 in range(0, n_samples, chunk):
+            sl = slice(s0, min(n_samples, s0 + chunk))
+            C[:, sl] = np.minimum(C[:, sl], capsule_clearance_m(segs, tr.a_m[sl], tr.b_m[sl], tr.radius_m))
+    step_clear = np.stack([C[:, k * per : (k + 1) * per + 1].min(axis=1) for k in range(n_steps)], 1)
+    # edges within one step's reach (both directions) and staying put, sorted by destination
+    tree = cKDTree(np.mod(Q[:, :5], ur5.TWO_PI), boxsize=ur5.TWO_PI)
+    pairs = tree.query_pairs(v_max_rad_s * step_s, p=np.inf, output_type="ndarray").reshape(-1, 2)
+    src = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(n)])
+    dst = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(n)])
+    order = np.argsort(dst, kind="stable")
+    src, dst = src[order], dst[order]
+    travel = np.abs(wrap_rad(Q[src, :5] - Q[dst, :5])).sum(1)
+    starts = np.flatnonzero(np.r_[True, dst[1:] != dst[:-1]])
+    heads = dst[starts]
+    for margin in margins_m:
+        free = step_clear >= margin
+        cost = np.full(n, np.inf)
+        cost[0] = 0.0
+        history = [cost]
+        for k in range(n_steps):
+            cand = np.where(free[src, k], cost[src] + travel, np.inf)
+            new = np.full(n, np.inf)
+            new[heads] = np.minimum.reduceat(cand, starts)
+            new[~free[:, k]] = np.inf
+            cost = new
+            history.append(cost)
+            if not np.isfinite(cost).any():
+                break
+        if np.isfinite(cost).any():
+            break
+    else:
+        return None
+    goal = q_now if q_goal is None else np.asarray(q_goal, dtype=float)
+    j = int(np.argmin(cost + goal_weight * np.abs(wrap_rad(Q[:, :5] - goal[None, :5])).sum(1)))
+    path = [j]
+    for k in range(n_steps, 0, -1):  # back through the steps: the cheapest predecessor free in step k-1
+        lo, hi = np.searchsorted(dst, j), np.searchsorted(dst, j, side="right")
+        cands = src[lo:hi]
+        j = int(cands[np.argmin(np.where(free[cands, k - 1], history[k - 1][cands] + travel[lo:hi], np.inf))])
+        path.append(j)
+    path.reverse()
+    q_ref = [q_now.copy()]
+    for i, k in zip(path, path[1:], strict=False):
+        dq = wrap_rad(Q[k] - Q[i])
+        dq[5] = 0.0
+        q_ref.append(q_ref[-1] + dq)
+    info = {
+        "samples": int(n),
+        "margin_m": float(margin),
+        "path_clearance_m": float(min(step_clear[p, k] for k, p in enumerate(path[:-1]))),
+        "plan_s": time.perf_counter() - tic,
+    }
+    return NullSpacePlan(t_now_s + step_s * np.arange(len(q_ref)), np.array(q_ref), float(margin), info)

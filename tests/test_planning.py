@@ -1,0 +1,212 @@
+"""The null-space planner (avnsi_gym/planning.py) and the ``planner`` operator."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from avnsi_gym import ur5
+from avnsi_gym.config import ConfigError
+from avnsi_gym.evaluation import DEFAULT_ENV_ID, SPLIT_PREFIX, episode_seed, resolve_scenarios
+from avnsi_gym.operators import make_operator
+from avnsi_gym.planning import (
+    CAPSULE_RADIUS_M,
+    CapsuleTrack,
+    arm_capsules,
+    capsule_clearance_m,
+    plan_null_space_path,
+    segment_distance,
+    self_motion_samples,
+    wrap_rad,
+)
+from avnsi_gym.sim import BulletWorld
+
+Q_START = np.array([0.0, -1.2, 1.5, -1.9, -np.pi / 2, 0.0])
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(7)
+
+
+def _brute_segment_distance(p1, q1, p2, q2, n=401):
+    s = np.linspace(0.0, 1.0, n)
+    a = p1 + s[:, None] * (q1 - p1)
+    b = p2 + s[:, None] * (q2 - p2)
+    return np.linalg.norm(a[:, None] - b[None], axis=2).min()
+
+
+def test_segment_distance_matches_dense_sampling(rng):
+    for _ in range(60):
+        p1, q1, p2, q2 = rng.normal(size=(4, 3))
+        assert segment_distance(p1, q1, p2, q2) == pytest.approx(_brute_segment_distance(p1, q1, p2, q2), abs=5e-3)
+
+
+def test_segment_distance_parallel_and_degenerate():
+    a, b = np.array([0.0, 0, 0]), np.array([1.0, 0, 0])
+    assert segment_distance(a, b, a + [0.5, 2, 0], b + [0.5, 2, 0]) == pytest.approx(2.0)  # parallel, overlapping
+    assert segment_distance(a, b, a + [3, 0, 0], b + [3, 0, 0]) == pytest.approx(2.0)  # collinear, apart
+    p = np.array([0.5, 0.0, 1.0])
+    assert segment_distance(a, b, p, p) == pytest.approx(1.0)  # a point
+    assert segment_distance(p, p, p + [0, 3, 0], p + [0, 3, 0]) == pytest.approx(3.0)  # two points
+
+
+def test_arm_capsules_bound_the_pybullet_geometry(rng):
+    """The capsule model's clearance to a sphere is never above PyBullet's, and below it by < a housing radius."""
+    world = BulletWorld()
+    try:
+        radius = 0.05
+        body = world.add_obstacle("sphere", [1.0, 1.0, 1.0], radius_m=radius)
+        gaps = []
+        for _ in range(40):
+            q = rng.uniform(-np.pi, np.pi, 6)
+            world.set_q(q)
+            segs = arm_capsules(q)
+            # a sphere near a random point of the arm
+            k = rng.integers(12)
+            c = segs[0, k, 0] + rng.uniform() * (segs[0, k, 1] - segs[0, k, 0]) + rng.normal(scale=0.12, size=3)
+            world.move_obstacle(body, c)
+            pb = min(cp.distance_m for cp in world.link_clearances(0.5))
+            model = float(capsule_clearance_m(segs, c[None], c[None], radius)[0, 0])
+            if pb < 0.5:
+                assert model <= pb + 1e-4
+                gaps.append(pb - model)
+        assert gaps and max(gaps) < 0.065
+    finally:
+        world.close()
+
+
+def test_self_motion_samples_keep_r(rng):
+    r = ur5.fk_dh(Q_START)
+    Q = self_motion_samples(r, Q_START, 300)
+    assert len(Q) > 100
+    np.testing.assert_allclose(Q[0], wrap_rad(Q_START))
+    np.testing.assert_allclose(ur5.fk_dh(Q), np.broadcast_to(r, (len(Q), 3)), atol=1e-6)
+    segs = arm_capsules(Q)
+    assert ((segs[:, 2:, :, 2].min(axis=2) - CAPSULE_RADIUS_M[2:]).min(axis=1)[1:] > 0.0).all()  # above the bench
+
+
+def _sweep(t_rel, start, velocity, radius=0.045):
+    return CapsuleTrack.extrapolated(start, velocity, np.array([0.0, 0.0, 0.125]), radius, t_rel)
+
+
+def test_plan_with_nothing_near_stays_put():
+    r = ur5.fk_dh(Q_START)
+    t_rel = np.arange(31) * 0.1
+    far = _sweep(t_rel, np.array([3.0, 3.0, 3.0]), np.array([0.1, 0.0, 0.0]))
+    plan = plan_null_space_path(Q_START, r, 10.0, [far], 0.1, v_max_rad_s=0.5, n_directions=300)
+    assert plan is not None and plan.margin_m == 0.12
+    np.testing.assert_allclose(plan.q_rad, np.broadcast_to(Q_START, plan.q_rad.shape))
+    np.testing.assert_allclose(plan.t_s, 10.0 + 0.5 * np.arange(7))
+    q, v, done = plan.reference(10.7)
+    np.testing.assert_allclose(q, Q_START)
+    assert not done and not v.any()
+    assert plan.reference(13.5)[2]
+
+
+def _elbow_point(q):
+    return ur5.fk_dh_frames(q)[2][:3, 3]  # frame 2: the elbow joint
+
+
+def test_plan_dodges_an_obstacle_heading_for_the_elbow():
+    """An obstacle that would hit the resting arm: the plan keeps r, respects the speed limit, clears the margin."""
+    r = ur5.fk_dh(Q_START)
+    elbow = _elbow_point(Q_START)
+    v_obs = np.array([0.0, 0.1, 0.0])
+    t_rel = np.arange(101) * 0.1  # 10 s; the obstacle (a ball) reaches the elbow after 5 s
+    track = CapsuleTrack.extrapolated(elbow - 5.0 * v_obs, v_obs, np.zeros(3), 0.045, t_rel)
+    still = arm_capsules(Q_START)
+    assert capsule_clearance_m(still, track.a_m, track.b_m, track.radius_m).min() < 0  # doing nothing collides
+    v_max, step = 0.5, 0.5
+    plan = plan_null_space_path(Q_START, r, 0.0, [track], 0.1, v_max_rad_s=v_max, step_s=step, n_directions=800)
+    assert plan is not None and plan.margin_m >= 0.04
+    np.testing.assert_allclose(ur5.fk_dh(plan.q_rad), np.broadcast_to(r, (len(plan.q_rad), 3)), atol=1e-6)
+    assert np.abs(np.diff(plan.q_rad, axis=0)).max() <= v_max * step + 1e-9
+    # every waypoint clears the obstacle by the margin over the steps it is held on either side
+    segs = arm_capsules(plan.q_rad)
+    clear = capsule_clearance_m(segs, track.a_m, track.b_m, track.radius_m)  # (K, S)
+    for k in range(len(plan.q_rad) - 1):
+        window = slice(5 * k, 5 * (k + 1) + 1)
+        assert clear[k, window].min() >= plan.margin_m - 1e-9
+        assert clear[k + 1, window].min() >= plan.margin_m - 1e-9
+    assert plan.info["path_clearance_m"] >= plan.margin_m
+
+
+def test_plan_returns_none_when_the_obstacle_covers_r():
+    r = ur5.fk_dh(Q_START)
+    t_rel = np.arange(21) * 0.1
+    on_r = CapsuleTrack.extrapolated(r, np.zeros(3), np.zeros(3), 0.2, t_rel)
+    assert plan_null_space_path(Q_START, r, 0.0, [on_r], 0.1, v_max_rad_s=0.5, n_directions=200) is None
+
+
+def test_plan_rejects_bad_input():
+    r = ur5.fk_dh(Q_START)
+    tr = _sweep(np.arange(11) * 0.1, np.array([3.0, 3.0, 3.0]), np.zeros(3))
+    with pytest.raises(ValueError, match="at least one obstacle"):
+        plan_null_space_path(Q_START, r, 0.0, [], 0.1, v_max_rad_s=0.5)
+    with pytest.raises(ValueError, match="whole multiple"):
+        plan_null_space_path(Q_START, r, 0.0, [tr], 0.1, v_max_rad_s=0.5, step_s=0.25)
+    short = CapsuleTrack(tr.a_m[:5], tr.b_m[:4], 0.05)
+    with pytest.raises(ValueError, match="same S"):
+        plan_null_space_path(Q_START, r, 0.0, [tr, short], 0.1, v_max_rad_s=0.5)
+
+
+def test_planner_config_errors_name_the_key():
+    env = gym.make("avnsi_gym/NullSpaceReach-v0")
+    try:
+        with pytest.raises(ConfigError, match="step_s"):
+            make_operator("planner", env, overrides={"step_s": 0.25, "sample_s": 0.1})
+        with pytest.raises(ConfigError, match="margins_m"):
+            make_operator("planner", env, overrides={"margins_m": []})
+    finally:
+        env.close()
+
+
+def test_planner_is_the_field_without_moving_obstacles():
+    """On the clutter scene (static obstacles only) the planner's actions are exactly repulsive's."""
+    envs = [gym.make("avnsi_gym/NullSpaceReach-v0", scenario="clutter") for _ in range(2)]
+    try:
+        ops = [make_operator("planner", envs[0]), make_operator("repulsive", envs[1])]
+        states = [e.reset(seed=3) for e in envs]
+        for op in ops:
+            op.reset(seed=3)
+        for _ in range(150):
+            acts = [op.act(*s) for op, s in zip(ops, states, strict=True)]
+            np.testing.assert_array_equal(acts[0], acts[1])
+            states = [e.step(a)[0::4] for e, a in zip(envs, acts, strict=True)]
+        assert ops[0].plans_made == 0
+    finally:
+        for e in envs:
+            e.close()
+
+
+def _moving_human_heldout_env():
+    units, _ = resolve_scenarios([SPLIT_PREFIX + "heldout"], DEFAULT_ENV_ID)
+    unit = next(u for u in units if u.label == "moving_human")
+    env = gym.make(unit.env_id, scenario=unit.source, scenario_split=unit.scenario_split, sim_mode="kinematic")
+    return env, episode_seed(0, unit.label, 4)
+
+
+def test_planner_avoids_a_sweep_the_potential_field_does_not():
+    """Held-out moving_human episode 4 of `avnsi-gym evaluate --seed 0`: repulsive collides, the planner clears it,
+    plans once (when the forearm starts moving), and leaves the image task alone."""
+    results = {}
+    for name in ("repulsive", "planner"):
+        env, seed = _moving_human_heldout_env()
+        try:
+            op = make_operator(name, env)
+            obs, info = env.reset(seed=seed)
+            op.reset(seed=seed)
+            errors = []
+            while True:
+                obs, _, terminated, truncated, info = env.step(op.act(obs, info))
+                errors.append(info["task_error_px"])
+                if terminated or truncated:
+                    break
+            results[name] = (env.unwrapped.episode_safety(), np.array(errors), op)
+        finally:
+            env.close()
+    assert results["repulsive"][0]["collided"]
+    safety, errors, op = results["planner"]
+    assert not safety["collided"] and safety["min_clearance_m"] > 0.05
+    assert op.plans_made == 1 and op.plans_failed == 0
+    assert errors[-300:].max() < 0.5  # the image task holds while the arm dodges
