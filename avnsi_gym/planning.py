@@ -18,7 +18,8 @@ zero length). Samples whose links three or more apart come closer than ``self_ma
 links below the shoulder reach under the bench top (z = 0), are dropped.
 
 **Time graph.** Time is cut into steps of ``step_s``; a sample is *free* in a step when its clearance at
-every obstacle sample time inside the step (every ``sample_s``) is at least the margin; the arm may move
+every obstacle sample time inside the step (every ``sample_s``), less half the largest distance an obstacle
+moves between two samples, is at least the margin; the arm may move
 from sample i to j in one step when both are free in it and no joint differs by more than
 ``v_max_rad_s * step_s`` (Chebyshev distance on the wrapped angles, joint 6 ignored). The plan's
 waypoints are the samples at the step boundaries, joined linearly in joint space.
@@ -89,14 +90,30 @@ def segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndar
     return np.linalg.norm(p1 + s[..., None] * d1 - (p2 + t[..., None] * d2), axis=-1)
 
 
-def capsule_clearance_m(segs: np.ndarray, a: np.ndarray, b: np.ndarray, radius_m: float) -> np.ndarray:
+def capsule_clearance_m(
+    segs: np.ndarray, a: np.ndarray, b: np.ndarray, radius_m: float, cap_m: float | None = None
+) -> np.ndarray:
     """Per posture and obstacle sample, the arm's clearance [m] to a capsule obstacle (axis a-b, radius).
 
     ``segs``: (N, 12, 2, 3) from :func:`arm_capsules`; ``a``, ``b``: (S, 3) obstacle axis ends at S sample
     times. Returns (N, S): the minimum over the 12 arm capsules of the surface distance (negative: overlap).
+    With ``cap_m``, clearances above it may be reported as ``cap_m``: only the capsule pairs whose bounding
+    spheres come within ``cap_m`` are measured exactly (most of a long horizon is far from most of the arm).
     """
-    d = segment_distance(segs[:, None, :, 0], segs[:, None, :, 1], a[None, :, None], b[None, :, None])
-    return (d - CAPSULE_RADIUS_M - radius_m).min(axis=2)
+    if cap_m is None:
+        d = segment_distance(segs[:, None, :, 0], segs[:, None, :, 1], a[None, :, None], b[None, :, None])
+        return (d - CAPSULE_RADIUS_M - radius_m).min(axis=2)
+    m_arm, h_arm = 0.5 * (segs[:, :, 0] + segs[:, :, 1]), 0.5 * np.linalg.norm(segs[:, :, 1] - segs[:, :, 0], axis=-1)
+    m_obs, h_obs = 0.5 * (a + b), 0.5 * np.linalg.norm(b - a, axis=-1)
+    # a lower bound on each pair's surface distance, (N, S, 12)
+    lower = np.linalg.norm(m_arm[:, None] - m_obs[None, :, None], axis=-1)
+    lower -= h_arm[:, None] + h_obs[None, :, None] + CAPSULE_RADIUS_M + radius_m
+    n, s, k = np.nonzero(lower < cap_m)
+    out = np.full(lower.shape, float(cap_m))
+    if n.size:
+        d = segment_distance(segs[n, k, 0], segs[n, k, 1], a[s], b[s]) - CAPSULE_RADIUS_M[k] - radius_m
+        out[n, s, k] = np.minimum(d, cap_m)
+    return out.min(axis=2)
 
 
 def self_clearance_m(segs: np.ndarray) -> np.ndarray:
@@ -201,13 +218,17 @@ def plan_null_space_path(
     Q = self_motion_samples(r_m, q_now, n_directions, self_margin_m)
     segs = arm_capsules(Q)
     n = len(Q)
+    cap = max(margins_m) + 0.05  # clearances above every margin need not be exact
     C = np.full((n, n_samples), np.inf)
     chunk = max(1, 200_000 // max(n, 1))
     for tr in tracks:
         for s0 in range(0, n_samples, chunk):
             sl = slice(s0, min(n_samples, s0 + chunk))
-            C[:, sl] = np.minimum(C[:, sl], capsule_clearance_m(segs, tr.a_m[sl], tr.b_m[sl], tr.radius_m))
-    step_clear = np.stack([C[:, k * per : (k + 1) * per + 1].min(axis=1) for k in range(n_steps)], 1)
+            clear = capsule_clearance_m(segs, tr.a_m[sl], tr.b_m[sl], tr.radius_m, cap_m=cap)
+            C[:, sl] = np.minimum(C[:, sl], clear)
+    # between two samples an obstacle moves at most half its sample spacing closer to any point
+    slack = max(0.5 * float(np.linalg.norm(np.diff(0.5 * (tr.a_m + tr.b_m), axis=0), axis=1).max()) for tr in tracks)
+    step_clear = np.stack([C[:, k * per : (k + 1) * per + 1].min(axis=1) for k in range(n_steps)], 1) - slack
     # edges within one step's reach (both directions) and staying put, sorted by destination
     tree = cKDTree(np.mod(Q[:, :5], ur5.TWO_PI), boxsize=ur5.TWO_PI)
     pairs = tree.query_pairs(v_max_rad_s * step_s, p=np.inf, output_type="ndarray").reshape(-1, 2)

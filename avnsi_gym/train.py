@@ -18,9 +18,9 @@ Every model, statistics and result file is written atomically (temporary file in
 ``os.replace``). ``resume=True`` continues from the newest checkpoint and its statistics with the step
 counter intact (``reset_num_timesteps=False``) up to ``total_timesteps``.
 
-**Residual agents.** With ``residual: {base: repulsive, scale: s}`` the env is wrapped in
+**Residual agents.** With ``residual: {base: planner, scale: s}`` (or ``repulsive``) the env is wrapped in
 :class:`avnsi_gym.operators.policy.ResidualWrapper`: the policy sees the flattened observation plus the
-``repulsive`` operator's action ``a_r`` and the env receives ``clip(a_r + s * a, -1, 1)``; the ``policy``
+base operator's action ``a_r`` and the env receives ``clip(a_r + s * a, -1, 1)``; the ``policy``
 operator applies the same composition when it loads the agent folder.
 
 **Security:** model files and VecNormalize statistics are pickles; resume only from folders you trust.
@@ -43,10 +43,10 @@ import numpy as np
 
 from avnsi_gym.config import ConfigError, _build, _read_yaml, field
 from avnsi_gym.io import atomic_write_json, atomic_write_text
+from avnsi_gym.operators.policy import RESIDUAL_BASES
 
 ALGOS = ("PPO", "SAC")
 VEC_ENVS = ("dummy", "subproc")
-RESIDUAL_BASES = ("none", "repulsive")
 CHECKPOINT_PREFIX = "rl_model"
 _CKPT_RE = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
 #: policy_kwargs keys accepted in the YAML (activation_fn by name)

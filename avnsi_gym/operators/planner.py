@@ -34,7 +34,7 @@ class PlannerConfig:
 
     fallback: str = "repulsive"
     horizon_s: float = field(15.0, lo=0.1, hi=120.0)
-    sample_s: float = field(0.1, lo=0.01, hi=10.0)
+    sample_s: float = field(0.25, lo=0.01, hi=10.0)
     step_s: float = field(0.5, lo=0.01, hi=10.0)
     n_directions: int = field(1500, lo=10, hi=100_000)
     speed_fraction: float = field(1.0, lo=0.01, hi=10.0)

@@ -17,8 +17,9 @@ the operator sees one raw observation at a time, so it applies the observation n
 the shipped agent ``agents/<DEFAULT_AGENT>/`` is loaded (from the installed package's ``_agents`` or
 the source tree's ``agents``).
 
-**Residual agents** (``residual_base="repulsive"``, ``residual_scale=s``): the policy sees the flattened
-observation followed by the ``repulsive`` operator's action ``a_r`` and the intent is
+**Residual agents** (``residual_base`` one of :data:`RESIDUAL_BASES` other than ``none``, e.g. ``"planner"``,
+``residual_scale=s``): the policy sees the flattened observation followed by the base operator's action ``a_r``
+and the intent is
 ``clip(a_r + s * a, -1, 1)``; :class:`ResidualWrapper` does the same around an env for training.
 ``residual_base_config`` (``agent.json``'s key of the same name) names the base's operator config, so an
 agent acts on the base it was trained with (None: the operator's default config; the shipped agent's).
@@ -42,7 +43,8 @@ from avnsi_gym import ur5
 from avnsi_gym.operators.base import register_operator
 
 ALGOS = ("PPO", "SAC", "TD3", "A2C")
-RESIDUAL_BASES = ("none", "repulsive")
+#: operators a residual agent can act on top of (each takes ``config=``, a preset name or path)
+RESIDUAL_BASES = ("none", "repulsive", "planner")
 #: the agent shipped in agents/<name>/ and loaded when no path is given
 DEFAULT_AGENT = "residual_ppo"
 _PACKAGE_DIR = Path(__file__).resolve().parent.parent
@@ -61,9 +63,9 @@ def _base_operator(env: Any, base: str, base_config: str | None = None):
         raise ValueError(f"unknown residual base {base!r}; available: {', '.join(RESIDUAL_BASES)}")
     if base == "none":
         return None
-    from avnsi_gym.operators.repulsive import RepulsiveOperator
+    from avnsi_gym.operators.base import make_operator
 
-    return RepulsiveOperator(env) if base_config is None else RepulsiveOperator(env, config=base_config)
+    return make_operator(base, env) if base_config is None else make_operator(base, env, config=base_config)
 
 
 class ResidualWrapper(gym.Wrapper):

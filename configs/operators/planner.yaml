@@ -6,7 +6,7 @@
 # path, the plan run out) the intent is the `fallback` potential field's.
 fallback: repulsive         # configs/operators/<fallback>.yaml: the potential field used when there is no plan
 horizon_s: 15.0             # planning horizon [s]
-sample_s: 0.1               # obstacle sample spacing within a step [s]
+sample_s: 0.25              # obstacle sample spacing within a step [s]
 step_s: 0.5                 # planning step [s]: waypoints this far apart
 n_directions: 1500          # flange-axis samples of the self-motion manifold (x up to 8 IK branches)
 speed_fraction: 1.0         # planned joint speed limit: this x d_max_rad_s / c_d [-]
