@@ -302,7 +302,7 @@ def search_tick(
 
 
 def replay_none(env: gym.Env, seed: int) -> dict[str, Any]:
-    """Run the `none` operator for one episode; per tick (after each step) t, r, obstacle positions, the env's
+    """Run the `none` operator for one episode; per tick (after each step) t, q, r, obstacle positions, the env's
     minimum clearance and collision flag, plus the obstacle specs and the episode safety summary."""
     u = env.unwrapped
     op = make_operator("none", env)
@@ -310,10 +310,11 @@ def replay_none(env: gym.Env, seed: int) -> dict[str, Any]:
     op.reset(seed)
     bodies = [o.body_id for o in u.obstacles]
     get_pose = u.world.client.getBasePositionAndOrientation
-    t, r, pos, clr, coll = [], [], [], [], []
+    t, q, r, pos, clr, coll = [], [], [], [], [], []
     while True:
         obs, _, terminated, truncated, info = env.step(op.act(obs, info))
         t.append(info["t_s"])
+        q.append(np.asarray(info["q"], dtype=float))
         r.append(u.world.marker_position_m())
         pos.append([get_pose(b)[0] for b in bodies])
         clr.append(info["min_clearance_m"])
@@ -322,6 +323,7 @@ def replay_none(env: gym.Env, seed: int) -> dict[str, Any]:
             break
     return {
         "t": np.asarray(t),
+        "q": np.asarray(q),
         "r": np.asarray(r),
         "obs_pos": np.asarray(pos, dtype=float).reshape(len(t), len(bodies), 3),
         "clr": np.asarray(clr),

@@ -53,7 +53,7 @@ class PlannerConfig:
             raise ConfigError("key 'margins_m' needs at least one margin")
 
 
-def _half_axis_and_radius(spec: Any, rotation: np.ndarray) -> tuple[np.ndarray, float]:
+def bounding_capsule(spec: Any, rotation: np.ndarray) -> tuple[np.ndarray, float]:
     """The capsule bounding an obstacle shape: half its axis (world frame) [m] and its radius [m]."""
     if spec.shape in ("capsule", "cylinder"):  # a cylinder lies inside the capsule of its radius and axis
         return rotation[:, 2] * (spec.length_m / 2.0), float(spec.radius_m)
@@ -95,7 +95,7 @@ class PlannerOperator:
         t_rel = np.arange(int(round(cfg.horizon_s / cfg.sample_s)) + 1) * cfg.sample_s
         tracks = []
         for o, v in moving:
-            half, radius = _half_axis_and_radius(o.spec, env.world.obstacle_rotation(o.body_id))
+            half, radius = bounding_capsule(o.spec, env.world.obstacle_rotation(o.body_id))
             tracks.append(CapsuleTrack.extrapolated(o.position(env.t_s), v, half, radius, t_rel))
         c_d = float(env.controller_config.c_d)
         self.plan = plan_null_space_path(
