@@ -90,16 +90,16 @@ def test_shipped_agent_acts_on_the_base_it_was_trained_with(env):
     import yaml
 
     from avnsi_gym.operators.policy import default_agent_dir
-    from avnsi_gym.operators.repulsive import RepulsiveOperator
 
     folder = default_agent_dir()
     residual = yaml.safe_load((folder / "config.yaml").read_text())["residual"]
     trained_on = residual.get("base_config") or None
-    assert json.loads((folder / "agent.json").read_text())["residual_base_config"] == trained_on
+    agent = json.loads((folder / "agent.json").read_text())
+    assert agent["residual_base"] == residual["base"] and agent["residual_base_config"] == trained_on
     op = make_operator("policy", env)
-    assert op.residual_base == residual["base"] == "repulsive" and op.residual_base_config == trained_on
-    same = RepulsiveOperator(env) if trained_on is None else RepulsiveOperator(env, config=trained_on)
-    assert op.base.config == same.config
+    assert op.residual_base == residual["base"] == "planner" and op.residual_base_config == trained_on
+    kwargs = {} if trained_on is None else {"config": trained_on}
+    assert op.base.config == make_operator(residual["base"], env, **kwargs).config
 
 
 def test_residual_base_config_reaches_the_base_and_bad_names_fail(env):

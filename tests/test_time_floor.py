@@ -52,5 +52,9 @@ def test_an_avoidable_episode_has_a_path(tf, tmp_path, capsys):
     res = json.loads(out.read_text())
     ep = res["results"]["4"]
     assert ep["none_collided"] and ep["avoidable"] and ep["margin_m"] >= 0.0 and ep["r_drift_m"] < 0.01
-    assert res["no_path"] == [] and res["k"] == 0 and res["speed_limit_rad_s"] == pytest.approx(6**0.5 * 0.5)
+    assert (
+        res["no_path"] == res["no_path_within_tolerance"] == []
+        and res["k"] == 0
+        and res["speed_limit_rad_s"] == pytest.approx(6**0.5 * 0.5)
+    )
     assert "no path at margin 0" in capsys.readouterr().out

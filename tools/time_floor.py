@@ -16,7 +16,8 @@ the reach env) admits every motion an operator can command, and more. ``--speed-
 which is never less conservative than PyBullet's cylinders, and the linear joint-space motion between
 waypoints). An episode with none is *not proven* unavoidable: the manifold and time are sampled, and the capsule
 model's clearance can be below the true one by up to a housing radius (about 0.05 m) near a housing's end; the
-best negative margin says how far it is from a path. ``r_drift_m`` reports how far r moves after ``--start-s``
+best negative margin says how far it is from a path, and the summary also counts the episodes that have no path
+even with ``TOLERANCE_M`` (0.02 m) of overlap. ``r_drift_m`` reports how far r moves after ``--start-s``
 (the manifold searched is that of r at the start). The count of episodes without a path at margin 0 is a
 search-based estimate of the floor under the env's speed limit, next to collision_floor.py's speed-free bound.
 
@@ -48,6 +49,8 @@ from avnsi_gym.planning import CapsuleTrack, plan_null_space_path  # noqa: E402
 
 MARGINS_M = (0.06, 0.04, 0.02, 0.0, -0.01, -0.02, -0.05, -0.1)
 SAMPLE_S, STEP_S, N_DIRECTIONS = 0.1, 0.5, 1500
+#: the summary also counts the episodes without a path even at -TOLERANCE_M (the capsule model's conservatism)
+TOLERANCE_M = 0.02
 
 
 def rotation_rpy(rpy: list[float]) -> np.ndarray:
@@ -120,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
         env.close()
     colliding = [int(k) for k, v in episodes.items() if v["none_collided"]]
     blocked = [k for k in colliding if not episodes[str(k)]["avoidable"]]
+    # far from any path: not even with TOLERANCE_M of overlap in the capsule model
+    far = [k for k in blocked if episodes[str(k)]["margin_m"] is None or episodes[str(k)]["margin_m"] < -TOLERANCE_M]
     n, wall = len(indices), time.perf_counter() - t0
     result = {
         "scenario": unit.label,
@@ -132,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
         "none_colliding": colliding,
         "no_path": blocked,
         "k": len(blocked),
+        "tolerance_m": TOLERANCE_M,
+        "no_path_within_tolerance": far,
         "n": n,
         "estimate": len(blocked) / n,
         "results": episodes,
@@ -139,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(
         f"{unit.label} ({unit.split}): `none` collides in {len(colliding)} of {n}; no path at margin 0 within "
-        f"{v_max:.2f} rad/s: {len(blocked)} of {n} = {len(blocked) / n:.3f} (episodes {blocked}); {wall:.0f} s"
+        f"{v_max:.2f} rad/s: {len(blocked)} of {n} = {len(blocked) / n:.3f} (episodes {blocked}); not even with "
+        f"{TOLERANCE_M} m of capsule overlap: {len(far)} of {n} (episodes {far}); {wall:.0f} s"
     )
     if args.out is not None:
         atomic_write_json(args.out, result)

@@ -1,6 +1,6 @@
-# Residual PPO operator on top of `repulsive` (avnsi-gym train --config configs/train/ppo.yaml).
-# action = clip(repulsive_action + residual.scale * policy_action, -1, 1); the policy sees the flattened
-# observation plus the repulsive action. Reward: the env's own (configs/env/reach.yaml, track.yaml).
+# Residual PPO operator on top of `planner` (avnsi-gym train --config configs/train/ppo.yaml).
+# action = clip(planner_action + residual.scale * policy_action, -1, 1); the policy sees the flattened
+# observation plus the planner's action. Reward: the env's own (configs/env/reach.yaml, track.yaml).
 algo: PPO
 policy: MlpPolicy
 n_envs: 6
@@ -8,16 +8,16 @@ vec_env: dummy            # dummy | subproc
 normalize: true           # VecNormalize on observations ...
 norm_reward: true         # ... and rewards
 clip_obs: 10.0
-total_timesteps: 240000
+total_timesteps: 150000
 seed: 0
 env_id: avnsi_gym/NullSpaceReach-v0
 max_episode_steps: 900    # train episodes: 30 s (covers the moving obstacles' 6-28 s)
 checkpoint_freq: 50000
 torch_threads: 1
 residual:
-  base: repulsive
+  base: planner     # none | repulsive | planner
   scale: 0.3
-  base_config: ""   # "" = configs/operators/repulsive.yaml (with look-ahead); e.g. repulsive_static for the field without it
+  base_config: ""   # "" = the base's default config (configs/operators/planner.yaml); e.g. repulsive_static for that base
 scenarios:                # cycled across the n_envs envs: half the envs are moving_human (every held-out collision is there)
   - {scenario: moving_human, scenario_split: train}
   - {scenario: clutter, scenario_split: train}
