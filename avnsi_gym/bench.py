@@ -62,6 +62,7 @@ _BUDGET = {
         "rendered_steps": 150,
         "rendered_full_steps": 8,
         "vec_steps": 1500,
+        "planner_directions": 1500,
     },
     "tiny": {
         "env_steps": 150,
@@ -72,6 +73,7 @@ _BUDGET = {
         "rendered_steps": 10,
         "rendered_full_steps": 2,
         "vec_steps": 20,
+        "planner_directions": 200,
     },
 }
 
@@ -100,6 +102,8 @@ FIGURES: tuple[tuple[str, str, str], ...] = (
     ("reset_ms", "ms", "reset(), kinematic, empty"),
     ("reset_clutter_ms", "ms", "reset(), kinematic, clutter (layout drawn)"),
     ("control_law_us_per_tick", "us", "numpy control law, observe + command"),
+    ("planner_search_s", "s", "one `planner` search (its defaults; a ball sweeping through the start posture's elbow)"),
+    ("planner_search_over_env_tick_ratio", "x", "one planner search / one env tick, kinematic, empty"),
     ("panda_reach_steps_per_s", "steps/s", "panda-gym PandaReach-v3 step"),
     ("kinematic_over_panda_reach_ratio", "x", "kinematic empty / PandaReach-v3 steps/s"),
     ("dynamic_over_panda_reach_ratio", "x", "dynamic empty / PandaReach-v3 steps/s"),
@@ -433,6 +437,28 @@ def _control_law_us(ctl0: Any, ticks: list[tuple]) -> Pair:
     return clock.per(len(ticks), 1e-6)
 
 
+def _planner_search_s(n_directions: int) -> Pair:
+    """One search of the ``planner`` operator with its default settings (``n_directions`` flange axes): the
+    start posture of the reach env, a 4.5 cm ball crossing its elbow at 0.1 m/s half way through the horizon."""
+    from avnsi_gym.config import load_config
+    from avnsi_gym.envs.null_space_env import EnvConfig
+    from avnsi_gym.operators.planner import PlannerConfig
+    from avnsi_gym.planning import CapsuleTrack, plan_null_space_path
+
+    cfg, q = PlannerConfig(), np.asarray(load_config(EnvConfig, "env", "reach").q_start_rad, dtype=float)
+    frames = ur5.fk_dh_frames(q)
+    t_rel = np.arange(int(round(cfg.horizon_s / cfg.sample_s)) + 1) * cfg.sample_s
+    v = np.array([0.0, 0.1, 0.0])
+    track = CapsuleTrack.extrapolated(frames[2][:3, 3] - v * cfg.horizon_s / 2, v, np.zeros(3), 0.045, t_rel)
+    clock = _Clock()
+    with clock:
+        plan_null_space_path(
+            q, frames[-1][:3, 3], 0.0, [track], cfg.sample_s, v_max_rad_s=0.5, step_s=cfg.step_s,
+            n_directions=n_directions, margins_m=tuple(cfg.margins_m), goal_weight=cfg.goal_weight,
+        )  # fmt: skip
+    return clock.per(1, 1.0)
+
+
 def _make_ours() -> gym.Env:
     with _quiet_c_stdout():
         return gym.make(ENV_ID)
@@ -584,6 +610,13 @@ def run_bench(
             add("reset_ms", _reset_ms(base, b["resets"], seed))
             add("reset_clutter_ms", _reset_ms(envs[("kinematic", "clutter")], b["resets"], seed))
             add("control_law_us_per_tick", _control_law_us(ctl0, ticks))
+            add("planner_search_s", _planner_search_s(b["planner_directions"]))
+            # a search in env ticks: search time x ticks per second
+            w, c = wall["planner_search_s"][-1], cpu["planner_search_s"][-1]
+            add(
+                "planner_search_over_env_tick_ratio",
+                (w * wall["kinematic_steps_per_s"][-1], c * cpu["kinematic_steps_per_s"][-1]),
+            )
             if panda_env is not None:
                 say(f"repeat {rep + 1}/{repeats}: {PANDA_ID}")
                 p_actions = rng.uniform(-1.0, 1.0, (b["env_steps"],) + panda_env.action_space.shape)
