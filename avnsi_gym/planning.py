@@ -194,6 +194,7 @@ def plan_null_space_path(
     q_goal: np.ndarray | None = None,
     goal_weight: float = 2.0,
     self_margin_m: float = 0.01,
+    from_any_sample: bool = False,
 ) -> NullSpacePlan | None:
     """The path of least joint travel that keeps the largest feasible margin from the obstacle ``tracks``.
 
@@ -201,6 +202,8 @@ def plan_null_space_path(
     track); the horizon is (S-1) ``sample_s``. The path starts at ``q_now`` and, among the feasible end points,
     ends at the one minimising travel + ``goal_weight`` x the L1 distance to ``q_goal`` (default ``q_now``).
     Returns None when no path exists even at the smallest margin (the arm cannot keep clear over the horizon).
+    ``from_any_sample``: the path may start at any manifold sample (not only ``q_now``): whether *some* posture
+    of r at ``t_now_s`` leads to a path (for bounds on what any operator can do, whatever it did before).
     """
     tic = time.perf_counter()
     q_now = np.asarray(q_now, dtype=float)
@@ -243,6 +246,8 @@ def plan_null_space_path(
         free = step_clear >= margin
         cost = np.full(n, np.inf)
         cost[0] = 0.0
+        if from_any_sample:
+            cost[:] = 0.0
         history = [cost]
         for k in range(n_steps):
             cand = np.where(free[src, k], cost[src] + travel, np.inf)
@@ -266,7 +271,7 @@ def plan_null_space_path(
         j = int(cands[np.argmin(np.where(free[cands, k - 1], history[k - 1][cands] + travel[lo:hi], np.inf))])
         path.append(j)
     path.reverse()
-    q_ref = [q_now.copy()]
+    q_ref = [q_now.copy() if path[0] == 0 else Q[path[0]].copy()]
     for i, k in zip(path, path[1:], strict=False):
         dq = wrap_rad(Q[k] - Q[i])
         dq[5] = 0.0

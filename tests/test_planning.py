@@ -210,3 +210,18 @@ def test_planner_avoids_a_sweep_the_potential_field_does_not():
     assert not safety["collided"] and safety["min_clearance_m"] > 0.05
     assert op.plans_made == 1 and op.plans_failed == 0
     assert errors[-300:].max() < 0.5  # the image task holds while the arm dodges
+
+
+def test_plan_from_any_sample_starts_where_a_path_exists():
+    """A ball resting on the elbow: no path from the present posture (it is in collision), one from another."""
+    r = ur5.fk_dh(Q_START)
+    t_rel = np.arange(11) * 0.1
+    on_elbow = CapsuleTrack.extrapolated(_elbow_point(Q_START), np.zeros(3), np.zeros(3), 0.05, t_rel)
+    kw = dict(v_max_rad_s=0.5, n_directions=300)
+    assert plan_null_space_path(Q_START, r, 0.0, [on_elbow], 0.1, **kw) is None
+    plan = plan_null_space_path(Q_START, r, 0.0, [on_elbow], 0.1, from_any_sample=True, **kw)
+    assert plan is not None and plan.margin_m >= 0.0
+    assert np.abs(wrap_rad(plan.q_rad[0] - Q_START)[:5]).max() > 0.1  # it starts elsewhere ...
+    np.testing.assert_allclose(ur5.fk_dh(plan.q_rad[0]), r, atol=1e-6)  # ... on the manifold of r
+    segs = arm_capsules(plan.q_rad[:1])
+    assert capsule_clearance_m(segs, on_elbow.a_m, on_elbow.b_m, 0.05).min() >= plan.margin_m - 1e-9

@@ -18,8 +18,10 @@ waypoints). An episode with none is *not proven* unavoidable: the manifold and t
 model's clearance can be below the true one by up to a housing radius (about 0.05 m) near a housing's end; the
 best negative margin says how far it is from a path, and the summary also counts the episodes that have no path
 even with ``TOLERANCE_M`` (0.02 m) of overlap. ``r_drift_m`` reports how far r moves after ``--start-s``
-(the manifold searched is that of r at the start). The count of episodes without a path at margin 0 is a
-search-based estimate of the floor under the env's speed limit, next to collision_floor.py's speed-free bound.
+(the manifold searched is that of r at the start). ``--any-start`` lets the path begin at any posture of r at
+``--start-s``: an episode without a path then has none whatever an operator did before that time. The count
+of episodes without a path at margin 0 is a search-based estimate of the floor under the env's speed limit,
+next to collision_floor.py's speed-free bound.
 
     python tools/time_floor.py --scenario moving_human --split heldout --episodes 50 --seed 0 --out time_floor.json
 """
@@ -84,6 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episode-index", type=int, nargs="*", help="search only these episodes")
     p.add_argument("--start-s", type=float, default=2.5, help="plan from `none`'s posture at this time [s]")
     p.add_argument("--speed-factor", type=float, default=math.sqrt(6.0), help="speed limit = this x d_max / c_d")
+    p.add_argument(
+        "--any-start", action="store_true", help="let the path start at any posture of r at --start-s, not `none`'s"
+    )
     p.add_argument("--out", type=Path, help="write the results here (JSON, atomically)")
     args = p.parse_args(argv)
     units, _ = resolve_scenarios([SPLIT_PREFIX + args.split], DEFAULT_ENV_ID)
@@ -108,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
                 ts, tracks = oracle_tracks(rec, rec["t"][k0], rec["t"][-1], SAMPLE_S)
                 plan = plan_null_space_path(
                     rec["q"][k0], rec["r"][k0], ts[0], tracks, SAMPLE_S, v_max_rad_s=v_max, step_s=STEP_S,
-                    n_directions=N_DIRECTIONS, margins_m=MARGINS_M,
+                    n_directions=N_DIRECTIONS, margins_m=MARGINS_M, from_any_sample=args.any_start,
                 )  # fmt: skip
                 res.update(
                     r_drift_m=float(np.linalg.norm(rec["r"][k0:] - rec["r"][k0], axis=1).max()),
@@ -132,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         "seed": args.seed,
         "episode_indices": indices,
         "start_s": args.start_s,
+        "any_start": args.any_start,
         "speed_limit_rad_s": v_max,
         "search": {"sample_s": SAMPLE_S, "step_s": STEP_S, "n_directions": N_DIRECTIONS, "margins_m": MARGINS_M},
         "none_colliding": colliding,
