@@ -3,7 +3,8 @@
 Standard Denavit-Hartenberg convention, ``T_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``,
 figures from Universal Robots' CB3 manual (table "UR5 serie 3"). The joint angle ``q_i`` *is*
 the DH ``theta_i`` (no offsets), so the URDF in ``envs/assets/ur5`` and :func:`fk_dh` agree
-exactly. Used by the URDF writer and by tests; the env itself reads kinematics from PyBullet.
+exactly. Used by the URDF writer, the `planner` operator's search (with the closed-form IK below) and tests; the
+env itself reads kinematics from PyBullet.
 """
 
 from __future__ import annotations

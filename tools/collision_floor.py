@@ -363,16 +363,20 @@ def floor_episode(checker: PostureChecker, rec: dict[str, Any], rng: np.random.G
     return res
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def episode_parser(description: str) -> argparse.ArgumentParser:
+    """The episode selection both floor tools take: scenario, split, episodes, seed, episode indices, output."""
+    p = argparse.ArgumentParser(description=description)
     p.add_argument("--scenario", default="moving_human", help="a randomised shipped scenario")
     p.add_argument("--split", default="heldout", choices=("train", "heldout"))
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--seed", type=int, default=0, help="the evaluation seed (episode_seed(seed, scenario, i))")
-    p.add_argument("--search-seed", type=int, default=SEARCH_SEED, help="seed of the random Newton samples")
     p.add_argument("--episode-index", type=int, nargs="+", default=None, metavar="I", help="search only these")
-    p.add_argument("--out", type=Path, default=None, help="write the results here as JSON")
-    args = p.parse_args(argv)
+    p.add_argument("--out", type=Path, default=None, help="write the results here as JSON (atomically)")
+    return p
+
+
+def selected_episodes(p: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[Any, list[int]]:
+    """The evaluation unit of ``--scenario`` in ``--split`` and the episode indices to search (errors via ``p``)."""
     if args.episodes < 1 or args.seed < 0:
         p.error("--episodes must be positive and --seed non-negative")
     units, _ = resolve_scenarios([SPLIT_PREFIX + args.split], DEFAULT_ENV_ID)
@@ -383,6 +387,21 @@ def main(argv: list[str] | None = None) -> int:
     bad = [i for i in indices if not 0 <= i < args.episodes]
     if bad:
         p.error(f"--episode-index out of range 0..{args.episodes - 1}: {bad}")
+    return unit, indices
+
+
+def write_result(result: dict[str, Any], out: Path | None) -> None:
+    """Write ``result`` as JSON to ``out`` atomically (if given) and say so."""
+    if out is not None:
+        atomic_write_json(out, result)
+        print(f"wrote {out}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = episode_parser(__doc__.splitlines()[0])
+    p.add_argument("--search-seed", type=int, default=SEARCH_SEED, help="seed of the random Newton samples")
+    args = p.parse_args(argv)
+    unit, indices = selected_episodes(p, args)
 
     t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
@@ -450,9 +469,7 @@ def main(argv: list[str] | None = None) -> int:
         f"unavoidable for every operator: {len(unavoidable)} of {n} = {len(unavoidable) / n:.3f} "
         f"(episodes {unavoidable}); {wall:.0f} s"
     )
-    if args.out is not None:
-        atomic_write_json(args.out, result)
-        print(f"wrote {args.out}")
+    write_result(result, args.out)
     return 0
 
 

@@ -28,7 +28,6 @@ next to collision_floor.py's speed-free bound.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
@@ -41,11 +40,10 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tools"))
 
 import gymnasium as gym  # noqa: E402
-from collision_floor import replay_none  # noqa: E402
+from collision_floor import episode_parser, replay_none, selected_episodes, write_result  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from avnsi_gym.evaluation import DEFAULT_ENV_ID, SPLIT_PREFIX, episode_seed, resolve_scenarios  # noqa: E402
-from avnsi_gym.io import atomic_write_json  # noqa: E402
+from avnsi_gym.evaluation import episode_seed  # noqa: E402
 from avnsi_gym.operators.planner import bounding_capsule  # noqa: E402
 from avnsi_gym.planning import CapsuleTrack, plan_null_space_path  # noqa: E402
 
@@ -78,26 +76,14 @@ def oracle_tracks(rec: dict, t_start: float, t_end: float, sample_s: float) -> t
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scenario", default="moving_human", help="a randomised shipped scenario")
-    p.add_argument("--split", default="heldout", choices=("train", "heldout"))
-    p.add_argument("--episodes", type=int, default=50)
-    p.add_argument("--seed", type=int, default=0, help="the evaluation seed (episode_seed(seed, scenario, i))")
-    p.add_argument("--episode-index", type=int, nargs="*", help="search only these episodes")
+    p = episode_parser(__doc__.splitlines()[0])
     p.add_argument("--start-s", type=float, default=2.5, help="plan from `none`'s posture at this time [s]")
     p.add_argument("--speed-factor", type=float, default=math.sqrt(6.0), help="speed limit = this x d_max / c_d")
     p.add_argument(
         "--any-start", action="store_true", help="let the path start at any posture of r at --start-s, not `none`'s"
     )
-    p.add_argument("--out", type=Path, help="write the results here (JSON, atomically)")
     args = p.parse_args(argv)
-    units, _ = resolve_scenarios([SPLIT_PREFIX + args.split], DEFAULT_ENV_ID)
-    unit = next((u for u in units if u.label == args.scenario), None)
-    if unit is None:
-        p.error(f"{args.scenario!r} is not in split:{args.split}; randomised scenarios: {[u.label for u in units]}")
-    indices = sorted(set(args.episode_index)) if args.episode_index else list(range(args.episodes))
-    if any(not 0 <= i < args.episodes for i in indices):
-        p.error(f"--episode-index out of range 0..{args.episodes - 1}")
+    unit, indices = selected_episodes(p, args)
     t0 = time.perf_counter()
     env = gym.make(unit.env_id, scenario=unit.source, scenario_split=unit.scenario_split, sim_mode="kinematic")
     u = env.unwrapped
@@ -155,9 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{v_max:.2f} rad/s: {len(blocked)} of {n} = {len(blocked) / n:.3f} (episodes {blocked}); not even with "
         f"{TOLERANCE_M} m of capsule overlap: {len(far)} of {n} (episodes {far}); {wall:.0f} s"
     )
-    if args.out is not None:
-        atomic_write_json(args.out, result)
-        print(f"wrote {args.out}")
+    write_result(result, args.out)
     return 0
 
 
