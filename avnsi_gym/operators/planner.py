@@ -136,7 +136,7 @@ class PlannerOperator:
         c_d = float(self.env.controller_config.c_d)
         d = c_d * (q_dot_ref + self.config.track_gain_1_s * (q_ref - q))
         d[ur5.N_JOINTS - 1] = 0.0
-        self.fallback._d_filtered = d.copy()  # the field's filter starts from here when the plan hands back
+        self.fallback.set_filter_state(d)  # the field's filter starts from here when the plan hands back
         return d
 
     def act(self, obs, info) -> np.ndarray:

@@ -110,6 +110,10 @@ class RepulsiveOperator:
         self.q_nominal: np.ndarray | None = None
         self._d_filtered = np.zeros(ur5.N_JOINTS)
 
+    def set_filter_state(self, d_rad_s: np.ndarray) -> None:
+        """Make ``d_rad_s`` the intent filter's present output (a caller that drove the arm itself hands back)."""
+        self._d_filtered = np.array(d_rad_s, dtype=float)
+
     def _nearest_per_link(self, body: int, radius_m: float) -> dict[int, Any]:
         """The body's nearest point to each link within ``radius_m`` (links farther away are absent)."""
         world = self.env.world
