@@ -118,21 +118,23 @@ class PlannerOperator:
     def intent_rad_s(self, info: dict[str, Any]) -> np.ndarray:
         """The intent [rad/s]: tracking the plan while one is active, else the field's."""
         q = np.asarray(info["q"], dtype=float)
-        d_fallback = self.fallback.intent_rad_s(info)  # always: keeps the field's nominal posture and filter current
         moving = self._moving() if self.env.config.task == "setpoint" else []
         if not moving:
             self.plan, self._key = None, None
-            return d_fallback
+            return self.fallback.intent_rad_s(info)
         key = np.concatenate([v for _, v in moving])
         changed = self._key is None or key.shape != self._key.shape or np.abs(key - self._key).max() > 1e-9
         if changed or (self.plan is not None and self.plan.reference(self.env.t_s)[2]):
             self._key = key
+            self.fallback.update_nominal(info)  # the plan ends near the field's nominal posture
             self._replan(q, moving)
         if self.plan is None:
-            return d_fallback
+            return self.fallback.intent_rad_s(info)
         q_ref, q_dot_ref, done = self.plan.reference(self.env.t_s)
         if done:
-            return d_fallback
+            return self.fallback.intent_rad_s(info)
+        # while the plan runs the field is not computed: its nominal posture is kept and its filter handed the intent
+        self.fallback.update_nominal(info)
         c_d = float(self.env.controller_config.c_d)
         d = c_d * (q_dot_ref + self.config.track_gain_1_s * (q_ref - q))
         d[ur5.N_JOINTS - 1] = 0.0

@@ -110,6 +110,13 @@ class RepulsiveOperator:
         self.q_nominal: np.ndarray | None = None
         self._d_filtered = np.zeros(ur5.N_JOINTS)
 
+    def update_nominal(self, info: dict[str, Any]) -> None:
+        """Take the nominal posture (the pull-back's target) once: at the first tick, or when |e| first drops below
+        ``nominal_error_px`` (``nominal: converged``)."""
+        cfg = self.config
+        if self.q_nominal is None and (cfg.nominal == "start" or info["task_error_px"] < cfg.nominal_error_px):
+            self.q_nominal = np.array(info["q"], dtype=float)
+
     def set_filter_state(self, d_rad_s: np.ndarray) -> None:
         """Make ``d_rad_s`` the intent filter's present output (a caller that drove the arm itself hands back)."""
         self._d_filtered = np.array(d_rad_s, dtype=float)
@@ -150,8 +157,7 @@ class RepulsiveOperator:
     def intent_rad_s(self, info: dict[str, Any]) -> np.ndarray:
         cfg, world = self.config, self.env.world
         q = np.asarray(info["q"], dtype=float)
-        if self.q_nominal is None and (cfg.nominal == "start" or info["task_error_px"] < cfg.nominal_error_px):
-            self.q_nominal = q.copy()
+        self.update_nominal(info)
         N = jacobian_terms(world.marker_jacobian(), 0.0, 0.0).N
         d = np.zeros(ur5.N_JOINTS)
         proximity = 0.0  # largest push relative to push_speed_m_s: 0 (nothing near) .. 1 (contact)
