@@ -52,6 +52,17 @@ def wrap_rad(x: np.ndarray) -> np.ndarray:
     return (np.asarray(x) + np.pi) % ur5.TWO_PI - np.pi
 
 
+def rotation_rpy(rpy: Any) -> np.ndarray:
+    """Fixed-axis roll-pitch-yaw [rad] as a rotation matrix, R = Rz(yaw) Ry(pitch) Rx(roll): the URDF's and
+    PyBullet's ``getQuaternionFromEuler`` convention (an obstacle spec's ``orientation_rpy_rad``)."""
+    r, p, y = (float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ ry @ rx
+
+
 def arm_capsules(q: np.ndarray) -> np.ndarray:
     """End points (N, 12, 2, 3) [m] of the arm's capsule axes for a batch of postures ``q`` (N, 6) (radii:
     :data:`CAPSULE_RADIUS_M`). Link i's housing is centred on frame i-1's origin along its z axis (joint i's

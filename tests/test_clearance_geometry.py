@@ -26,6 +26,7 @@ import pytest
 import yaml
 
 from avnsi_gym import ur5
+from avnsi_gym.planning import rotation_rpy as rot_rpy
 from avnsi_gym.resources import ur5_urdf_path
 from avnsi_gym.sim import BulletWorld
 from tests.helpers import Q_START, random_camera
@@ -40,16 +41,6 @@ SHAPES = ("sphere", "box", "capsule_parallel", "capsule_crossing")
 
 
 # -- pure-numpy geometry ----------------------------------------------------------------------
-
-
-def rot_rpy(rpy) -> np.ndarray:
-    """URDF / PyBullet fixed-axis roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rz @ ry @ rx
 
 
 def rpy_of(R: np.ndarray) -> list[float]:

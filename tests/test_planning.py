@@ -2,6 +2,7 @@
 
 import gymnasium as gym
 import numpy as np
+import pybullet
 import pytest
 
 from avnsi_gym import ur5
@@ -14,6 +15,7 @@ from avnsi_gym.planning import (
     arm_capsules,
     capsule_clearance_m,
     plan_null_space_path,
+    rotation_rpy,
     segment_distance,
     self_motion_samples,
     wrap_rad,
@@ -26,6 +28,13 @@ Q_START = np.array([0.0, -1.2, 1.5, -1.9, -np.pi / 2, 0.0])
 @pytest.fixture
 def rng():
     return np.random.default_rng(7)
+
+
+def test_rotation_rpy_matches_pybullet(rng):
+    for _ in range(20):
+        rpy = rng.uniform(-np.pi, np.pi, 3)
+        want = np.array(pybullet.getMatrixFromQuaternion(pybullet.getQuaternionFromEuler(rpy))).reshape(3, 3)
+        np.testing.assert_allclose(rotation_rpy(rpy.tolist()), want, atol=1e-12)
 
 
 def _brute_segment_distance(p1, q1, p2, q2, n=401):

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pybullet
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,13 +20,6 @@ def tf():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
-
-
-def test_rotation_rpy_matches_pybullet(tf, rng):
-    for _ in range(20):
-        rpy = rng.uniform(-np.pi, np.pi, 3)
-        want = np.array(pybullet.getMatrixFromQuaternion(pybullet.getQuaternionFromEuler(rpy))).reshape(3, 3)
-        np.testing.assert_allclose(tf.rotation_rpy(rpy.tolist()), want, atol=1e-12)
 
 
 def test_oracle_tracks_interpolate_the_replayed_positions(tf):

@@ -53,16 +53,6 @@ SAMPLE_S, STEP_S, N_DIRECTIONS = 0.1, 0.5, 1500
 TOLERANCE_M = 0.02
 
 
-def rotation_rpy(rpy: list[float]) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll), PyBullet's convention for ``getQuaternionFromEuler``."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rz @ ry @ rx
-
-
 def oracle_tracks(rec: dict, t_start: float, t_end: float, sample_s: float) -> tuple[np.ndarray, list[CapsuleTrack]]:
     """The replayed obstacles' true poses at ``t_start + k sample_s`` up to ``t_end`` (positions interpolated between
     ticks: the scripted motion is piecewise linear), as bounding capsules."""
@@ -70,7 +60,7 @@ def oracle_tracks(rec: dict, t_start: float, t_end: float, sample_s: float) -> t
     tracks = []
     for j, spec in enumerate(rec["specs"]):
         centre = np.stack([np.interp(ts, rec["t"], rec["obs_pos"][:, j, i]) for i in range(3)], 1)
-        half, radius = bounding_capsule(spec, rotation_rpy(spec.orientation_rpy_rad))
+        half, radius = bounding_capsule(spec)
         tracks.append(CapsuleTrack(centre - half, centre + half, radius))
     return ts, tracks
 

@@ -25,7 +25,7 @@ from avnsi_gym.config import ConfigError, field, load_config
 from avnsi_gym.control.linalg import saturate
 from avnsi_gym.operators.base import register_operator
 from avnsi_gym.operators.repulsive import RepulsiveOperator
-from avnsi_gym.planning import CapsuleTrack, NullSpacePlan, plan_null_space_path
+from avnsi_gym.planning import CapsuleTrack, NullSpacePlan, plan_null_space_path, rotation_rpy
 
 
 @dataclass(frozen=True)
@@ -53,10 +53,13 @@ class PlannerConfig:
             raise ConfigError("key 'margins_m' needs at least one margin")
 
 
-def bounding_capsule(spec: Any, rotation: np.ndarray) -> tuple[np.ndarray, float]:
-    """The capsule bounding an obstacle shape: half its axis (world frame) [m] and its radius [m]."""
+def bounding_capsule(spec: Any) -> tuple[np.ndarray, float]:
+    """The capsule bounding an obstacle spec's shape: half its axis (world frame) [m] and its radius [m].
+
+    Scripted obstacles only translate, so the axis is the spec's ``orientation_rpy_rad`` applied to the body's z.
+    """
     if spec.shape in ("capsule", "cylinder"):  # a cylinder lies inside the capsule of its radius and axis
-        return rotation[:, 2] * (spec.length_m / 2.0), float(spec.radius_m)
+        return rotation_rpy(spec.orientation_rpy_rad)[:, 2] * (spec.length_m / 2.0), float(spec.radius_m)
     if spec.shape == "sphere":
         return np.zeros(3), float(spec.radius_m)
     return np.zeros(3), float(np.linalg.norm(spec.half_extents_m))  # a box: its circumscribed sphere
@@ -95,7 +98,7 @@ class PlannerOperator:
         t_rel = np.arange(int(round(cfg.horizon_s / cfg.sample_s)) + 1) * cfg.sample_s
         tracks = []
         for o, v in moving:
-            half, radius = bounding_capsule(o.spec, env.world.obstacle_rotation(o.body_id))
+            half, radius = bounding_capsule(o.spec)
             tracks.append(CapsuleTrack.extrapolated(o.position(env.t_s), v, half, radius, t_rel))
         c_d = float(env.controller_config.c_d)
         self.plan = plan_null_space_path(

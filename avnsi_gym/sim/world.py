@@ -259,10 +259,6 @@ class BulletWorld:
         self.client.resetBasePositionAndOrientation(body, list(position_m), self._obstacle_orn[body])
         self.client.resetBaseVelocity(body, list(velocity_m_s), [0.0, 0.0, 0.0])
 
-    def obstacle_rotation(self, body: int) -> np.ndarray:
-        """The rotation matrix (3, 3) of an obstacle body's frame in the world (its columns: the body's axes)."""
-        return np.array(self.client.getMatrixFromQuaternion(self._obstacle_orn[body])).reshape(3, 3)
-
     def clear_obstacles(self) -> None:
         for body in self.obstacle_ids:
             self.client.removeBody(body)
