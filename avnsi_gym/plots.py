@@ -225,3 +225,75 @@ def settling_distribution(
         ax.grid(alpha=0.3, axis="y")
     fig.suptitle(title)
     return _save(fig, path)
+
+
+def _median_iqr_errorbar(ax, x, med, iqr, **kw) -> None:
+    """Medians with IQR bars; points whose median or quartile is missing (did not settle) are left out."""
+    ok = [i for i, (m, q) in enumerate(zip(med, iqr, strict=True)) if m is not None and None not in q]
+    if not ok:
+        return
+    xs = np.array([x[i] for i in ok], dtype=float)
+    m = np.array([med[i] for i in ok], dtype=float)
+    lo = m - np.array([iqr[i][0] for i in ok], dtype=float)
+    hi = np.array([iqr[i][1] for i in ok], dtype=float) - m
+    ax.errorbar(xs, m, yerr=np.vstack([lo, hi]), marker="o", capsize=4, **kw)
+
+
+def _log_ticks_at(ax, x) -> None:
+    """Log x axis labelled at the given values only (plain numbers, no minor labels)."""
+    from matplotlib.ticker import NullLocator
+
+    ax.set_xscale("log")
+    ax.xaxis.set_minor_locator(NullLocator())
+    ticks = sorted(set(float(v) for v in x))
+    ax.set_xticks(ticks, [f"{v:g}" for v in ticks])
+    ax.set_xlim(ticks[0] / 1.25, ticks[-1] * 1.25)
+
+
+def gain_sensitivity(
+    rows: list[dict],
+    path: Path,
+    title: str,
+    paper_convergence_s: float,
+    no_adapt_rms_px: float | None,
+    exact_model_lag_px: float,
+) -> Path:
+    """Left: Task 1 time to 5 px and 1 px vs L_z; right: Task 2 RMS lag vs L_z (medians over cameras, IQR bars).
+
+    ``rows`` are ``results["sensitivity"]["L_z"]`` of :func:`avnsi_gym.reproduce.run_reproduce`.
+    """
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.5, 3.9), constrained_layout=True)
+    x1 = [r["task1_L_z"] for r in rows]
+    _median_iqr_errorbar(
+        ax1, x1, [r["task1_t5_median_s"] for r in rows], [r["task1_t5_iqr_s"] for r in rows], label="|e| < 5 px"
+    )
+    _median_iqr_errorbar(
+        ax1, x1, [r["task1_t1_median_s"] for r in rows], [r["task1_t1_iqr_s"] for r in rows], label="|e| < 1 px"
+    )
+    ax1.axhline(paper_convergence_s, color="k", ls=":", label=f"paper: converged in {paper_convergence_s:g} s")
+    _log_ticks_at(ax1, x1)
+    ax1.set_xlabel("depth adaptation gain $L_z$ (normalised units)")
+    ax1.set_ylabel("Task 1 settling time [s]")
+    ax1.set_title("Task 1: time to settle")
+    ax1.legend(fontsize=8)
+    ax1.grid(alpha=0.3)
+    x2 = [r["task2_L_z"] for r in rows]
+    _median_iqr_errorbar(
+        ax2,
+        x2,
+        [r["task2_rms_px"] for r in rows],
+        [r["task2_rms_iqr_px"] for r in rows],
+        label="with adaptation",
+        color="C2",
+    )
+    if no_adapt_rms_px is not None:
+        ax2.axhline(no_adapt_rms_px, color="C3", ls="--", label="without adaptation")
+    ax2.axhline(exact_model_lag_px, color="k", ls=":", label="exact model: $v/K_p$")
+    _log_ticks_at(ax2, x2)
+    ax2.set_xlabel("depth adaptation gain $L_z$ (normalised units)")
+    ax2.set_ylabel("Task 2 RMS |e| after the first lap [px]")
+    ax2.set_title("Task 2: path-following lag")
+    ax2.legend(fontsize=8)
+    ax2.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)

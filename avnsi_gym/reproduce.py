@@ -13,6 +13,10 @@ What runs (camera ``i`` is drawn from reset seed ``i``, ``i = 0 .. cameras-1``; 
   without adaptation, the whole episode (70 s; ``quick``: one lap plus ``QUICK_TASK2_EXTRA_S``) for every
   camera; RMS and max error after the first lap (``t > circle_t0_s + circle_period_s``). Adaptive with the
   ``none`` operator on the first ``NO_INPUT_CAMERAS`` (10) cameras, to measure what the human input changes.
+* Sensitivity to the depth adaptation gain: Task 1 (first ``STATS_WINDOW_S``) and Task 2 (whole episode),
+  adaptive with the ``paper`` operator, on every camera, with ``L_z`` scaled by each of
+  ``SENSITIVITY_L_Z_FACTORS`` (the paper's ``L_z`` has no unit, so the value the runs use is a calibration,
+  not a figure of the paper: this shows what it decides).
 
 Episodes run in parallel processes (one per core). Outputs in ``out_dir``: PNG figures, ``results.json``
 and ``report.md`` (every number in it is computed here; the paper's statements are quoted beside them).
@@ -60,6 +64,8 @@ QUICK_TASK1_AFTER_INPUT_S = 1.0
 QUICK_TASK2_EXTRA_S = 6.0
 #: unmodelled marker offsets for the hardware-error estimate [m]
 MARKER_OFFSETS_M = (0.05, 0.10)
+#: the depth adaptation gain L_z is scaled by these factors for the sensitivity runs (1 = the main runs)
+SENSITIVITY_L_Z_FACTORS = (0.5, 2.0)
 ACTIVE_EPS = 1e-9
 
 #: what the paper states (quoted beside our numbers in report.md)
@@ -80,11 +86,13 @@ class Job:
     """One episode to run (in a worker process)."""
 
     task: str  #: "task1" or "task2"
-    variant: str  #: "adaptive", "no_adaptation" or "no_input" (adaptive, operator none)
+    #: "adaptive", "no_adaptation", "no_input" (adaptive, operator none) or "L_z=<value>" (adaptive, that L_z)
+    variant: str
     seed: int
     sim_mode: str
     max_steps: int
     keep: bool  #: return the whole trajectory (for figures)
+    L_z: float | None = None  #: override of the controller preset's L_z (normalised units, x I4)
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -229,6 +237,8 @@ def _run_job(job: Job, progress: Any = None) -> dict[str, Any]:
     kwargs: dict[str, Any] = {"scenario": scenario, "sim_mode": job.sim_mode}
     if job.variant == "no_adaptation":
         kwargs["adaptation"] = False
+    if job.L_z is not None:
+        kwargs["controller_overrides"] = {"L_z": job.L_z}
     env = _EstimateLog(gym.make(env_id, **kwargs))
     try:
         operator = make_operator("none" if job.variant == "no_input" else "paper", env)
@@ -323,6 +333,16 @@ def _corr(rms: list[float | None], ratio: list[float | None]) -> float | None:
     return float(np.corrcoef(x, y)[0, 1])
 
 
+def _adapt_faster(adaptive: list[dict[str, Any]], fixed: list[dict[str, Any]]) -> list[bool]:
+    """Per camera: does the adaptive run reach 5 px sooner than the one without adaptation (never = +inf)?"""
+    return [_as_time(a["t5_s"]) < _as_time(n["t5_s"]) for a, n in zip(adaptive, fixed, strict=True)]
+
+
+def _adapt_lower_rms(adaptive: list[dict[str, Any]], fixed: list[dict[str, Any]]) -> list[bool]:
+    """Per camera: is the Task 2 RMS after the first lap lower with adaptation?"""
+    return [a["rms_after_first_lap_px"] < n["rms_after_first_lap_px"] for a, n in zip(adaptive, fixed, strict=True)]
+
+
 def _max(values: list[float | None]) -> float | None:
     v = [x for x in values if x is not None]
     return float(np.max(v)) if v else None
@@ -344,6 +364,8 @@ def _plan(cameras: int, sim_mode: str, quick: bool) -> tuple[list[Job], dict[str
     else:
         t1_steps, t2_steps = t1_full, t2_full
     stats_steps = min(t1_steps, int(round(STATS_WINDOW_S * t1cfg.control_hz)))
+    L_z1 = load_config(ControllerConfig, "controller", t1cfg.controller).L_z
+    L_z2 = load_config(ControllerConfig, "controller", t2cfg.controller).L_z
     jobs = []
     for seed in range(cameras):
         keep = seed == 0
@@ -355,6 +377,11 @@ def _plan(cameras: int, sim_mode: str, quick: bool) -> tuple[list[Job], dict[str
         ]
         if seed < NO_INPUT_CAMERAS:
             jobs.append(Job("task2", "no_input", seed, sim_mode, t2_steps, keep))
+        for f in SENSITIVITY_L_Z_FACTORS:
+            jobs += [
+                Job("task1", _l_z_variant(f * L_z1), seed, sim_mode, stats_steps, False, f * L_z1),
+                Job("task2", _l_z_variant(f * L_z2), seed, sim_mode, t2_steps, False, f * L_z2),
+            ]
     jobs.append(Job("task1", "no_input", 0, sim_mode, t1_steps, True))
     durations = {
         "task1_adaptive_s": t1_steps / t1cfg.control_hz,
@@ -364,6 +391,10 @@ def _plan(cameras: int, sim_mode: str, quick: bool) -> tuple[list[Job], dict[str
         "task2_first_lap_end_s": lap_start,
     }
     return jobs, durations
+
+
+def _l_z_variant(L_z: float) -> str:
+    return f"L_z={L_z:g}"
 
 
 def _env_config_cls():
@@ -467,7 +498,7 @@ def _aggregate(
     t1_med, t1_iqr = _quantiles([r["t1_s"] for r in t1a])
     t5n_med, t5n_iqr = _quantiles([r["t5_s"] for r in t1n])
     t1n_med, t1n_iqr = _quantiles([r["t1_s"] for r in t1n])
-    faster = [_as_time(a["t5_s"]) < _as_time(n["t5_s"]) for a, n in zip(t1a, t1n, strict=True)]
+    faster = _adapt_faster(t1a, t1n)
     e0 = _median([r["initial_error_px"] for r in t1a])
     k_p1 = meta1["K_p"]
     # exact-model reference: |e| = e0 exp(-K_p t) reaches 5 px at ln(e0 / 5) / K_p
@@ -580,9 +611,7 @@ def _aggregate(
         "rms_during_input_px": _median([r["rms_after_first_lap_input_px"] for r in t2a]),
         "rms_without_input_px": _median([r["rms_after_first_lap_no_input_px"] for r in t2a]),
         "rms_no_input_same_cameras_px": _median([t2a[i]["rms_after_first_lap_px"] for i in z_seeds]),
-        "adapt_lower_rms_fraction": float(
-            np.mean([a["rms_after_first_lap_px"] < b["rms_after_first_lap_px"] for a, b in zip(t2a, t2n, strict=True)])
-        ),
+        "adapt_lower_rms_fraction": float(np.mean(_adapt_lower_rms(t2a, t2n))),
         "no_input_cameras": len(z_seeds),
         "input_effect_max_px": float(np.max(effects)),
         "input_effect_median_px": float(np.median(effects)),
@@ -630,6 +659,7 @@ def _aggregate(
         "sim_mode": sim_mode,
         "cameras": cameras,
         "seeds": seeds,
+        "sensitivity": {"L_z": _l_z_sensitivity(runs, seeds, t1a, t1n, t2a, t2n, meta1["L_z"], meta2["L_z"])},
         "quick": quick,
         "durations_s": durations,
         "setup": {
@@ -643,6 +673,48 @@ def _aggregate(
     }
 
 
+def _l_z_sensitivity(
+    runs: dict[tuple[str, str, int], dict[str, Any]],
+    seeds: list[int],
+    t1a: list[dict[str, Any]],
+    t1n: list[dict[str, Any]],
+    t2a: list[dict[str, Any]],
+    t2n: list[dict[str, Any]],
+    L_z1: float,
+    L_z2: float,
+) -> list[dict[str, Any]]:
+    """One row per L_z factor (1 = the main runs): Task 1 settling and Task 2 lag over the same cameras."""
+    rows = []
+    for f in sorted((1.0, *SENSITIVITY_L_Z_FACTORS)):
+        if f == 1.0:
+            a1, a2 = t1a, t2a
+        else:
+            a1 = [runs[("task1", _l_z_variant(f * L_z1), i)]["summary"] for i in seeds]
+            a2 = [runs[("task2", _l_z_variant(f * L_z2), i)]["summary"] for i in seeds]
+        t5, t5_iqr = _quantiles([r["t5_s"] for r in a1])
+        t1, t1_iqr = _quantiles([r["t1_s"] for r in a1])
+        rms = [r["rms_after_first_lap_px"] for r in a2]
+        rows.append(
+            {
+                "factor": f,
+                "task1_L_z": f * L_z1,
+                "task2_L_z": f * L_z2,
+                "task1_t5_median_s": t5,
+                "task1_t5_iqr_s": t5_iqr,
+                "task1_t1_median_s": t1,
+                "task1_t1_iqr_s": t1_iqr,
+                "task1_adapt_faster_fraction": float(np.mean(_adapt_faster(a1, t1n))),
+                "task2_rms_px": _median(rms),
+                "task2_rms_iqr_px": _quantiles(rms)[1],
+                "task2_rms_median_ci_px": _median_ci(rms),
+                "task2_max_px": _max([r["max_after_first_lap_px"] for r in a2]),
+                "task2_depth_ratio_median": _median([r["depth_ratio_after_first_lap"] for r in a2]),
+                "task2_adapt_lower_rms_fraction": float(np.mean(_adapt_lower_rms(a2, t2n))),
+            }
+        )
+    return rows
+
+
 FIGURES = {
     "task1_error_intent": "Task 1: image error (top) and human intent (bottom)",
     "task1_image_trajectory": "Task 1: end-effector feature in the image",
@@ -652,6 +724,7 @@ FIGURES = {
     "task2_image_trajectory": "Task 2: end-effector feature against the desired circle",
     "task2_joint_angles": "Task 2: joint angles",
     "task2_error_comparison": "Task 2: |e| with adaptation, without, and without human input",
+    "sensitivity_L_z": "Sensitivity to the depth adaptation gain L_z: Task 1 settling and Task 2 lag",
 }
 
 
@@ -709,6 +782,14 @@ def _figures(runs: dict, results: dict[str, Any], out: Path) -> dict[str, dict[s
             f"Task 2 ({sm}, camera 0): |e| of three runs",
             lap_start_s=results["task2"]["first_lap_end_s"],
         ),
+        "sensitivity_L_z": plots.gain_sensitivity(
+            results["sensitivity"]["L_z"],
+            out / "sensitivity_L_z.png",
+            f"Sensitivity to $L_z$ ({sm}, {len(per)} cameras; medians, IQR bars)",
+            paper_convergence_s=results["paper"]["task1_convergence_s"],
+            no_adapt_rms_px=results["task2"]["rms_no_adapt_px"],
+            exact_model_lag_px=results["task2"]["exact_model_lag_px"],
+        ),
     }
     return {k: {"file": p.name, "axes": plots.figure_axes(p), "title": FIGURES[k]} for k, p in files.items()}
 
@@ -739,6 +820,40 @@ def _iqr(q: list[float | None], unit: str = "s") -> str:
 def _ci(q: list[float] | None, unit: str = "s") -> str:
     """``; 95 % CI of the median a–b unit`` for a table cell, or nothing when there is no CI."""
     return "" if q is None else f"; 95 % CI of the median {_f(q[0])}–{_f(q[1], unit)}"
+
+
+def _sensitivity_section(r: dict[str, Any], figure: str) -> str:
+    rows = r["sensitivity"]["L_z"]
+    n = r["cameras"]
+    L = ["## Sensitivity to the depth adaptation gain L_z\n", figure]
+    L.append(
+        "| L_z (Task 1 / Task 2) | Task 1 t(<5 px), median (IQR) | Task 1 t(<1 px), median | adaptation faster "
+        "(Task 1) | Task 2 RMS \\|e\\|, median (IQR) | Task 2 ẑ/z, median | adaptation lower RMS (Task 2) |\n"
+        "|---|---|---|---|---|---|---|"
+    )
+    for row in rows:
+        main = " (the runs above)" if row["factor"] == 1.0 else ""
+        L.append(
+            f"| {_g(row['task1_L_z'])} / {_g(row['task2_L_z'])}{main} | {_f(row['task1_t5_median_s'], 's')} "
+            f"({_iqr(row['task1_t5_iqr_s'])}) | {_f(row['task1_t1_median_s'], 's')} | "
+            f"{100 * row['task1_adapt_faster_fraction']:.0f} % | {_f(row['task2_rms_px'], 'px')} "
+            f"({_iqr(row['task2_rms_iqr_px'], 'px')}{_ci(row['task2_rms_median_ci_px'], 'px')}) | "
+            f"{_f(row['task2_depth_ratio_median'], '', 2)} | {100 * row['task2_adapt_lower_rms_fraction']:.0f} % |"
+        )
+    lo, hi = rows[0], rows[-1]
+    L.append(
+        f"\nThe paper's L_z = L_k = {_g(r['setup']['paper_literal_L'])} carry no unit, so L_z is a calibration "
+        "here, not a figure of the paper; the runs above use the preset's value. Over the same "
+        f"{n} camera(s), from L_z = {_g(lo['task1_L_z'])} to {_g(hi['task1_L_z'])} Task 1's median t(<5 px) goes "
+        f"from {_f(lo['task1_t5_median_s'], 's')} to {_f(hi['task1_t5_median_s'], 's')} (paper: converged in "
+        f"{_g(r['paper']['task1_convergence_s'], 's')}), and from L_z = {_g(lo['task2_L_z'])} to "
+        f"{_g(hi['task2_L_z'])} Task 2's median RMS goes from {_f(lo['task2_rms_px'], 'px')} to "
+        f"{_f(hi['task2_rms_px'], 'px')}, with the median ẑ/z after the first lap from "
+        f"{_f(lo['task2_depth_ratio_median'], '', 2)} to {_f(hi['task2_depth_ratio_median'], '', 2)}. The depth law "
+        "raises ẑ while the error falls, mostly during the first convergence, and the lag of the proportional "
+        "law scales with z/ẑ: the Task 1 speed-up and the Task 2 lag are set by the same gain.\n"
+    )
+    return "\n".join(L)
 
 
 def render_report(r: dict[str, Any]) -> str:
@@ -1034,6 +1149,8 @@ def render_report(r: dict[str, Any]) -> str:
         )
         + ".\n"
     )
+
+    L.append(_sensitivity_section(r, img("sensitivity_L_z")))
 
     L.append("## Differences from the paper, in short\n")
     bullets = [

@@ -29,6 +29,7 @@ EXPECTED_AXES = {
     "task2_image_trajectory": 2,
     "task2_joint_angles": 6,
     "task2_error_comparison": 2,
+    "sensitivity_L_z": 2,
 }
 
 
@@ -69,6 +70,27 @@ def test_results_json_has_the_paper_numbers(quick_run):
     assert returned["task1"]["t5_median_s"] == pytest.approx(res["task1"]["t5_median_s"])
 
 
+def test_l_z_sensitivity_rows(quick_run):
+    """One row per L_z factor on the same cameras; the factor-1 row is the main runs, the others differ."""
+    out, _ = quick_run
+    res = json.loads((out / "results.json").read_text())
+    rows = res["sensitivity"]["L_z"]
+    assert [r["factor"] for r in rows] == [0.5, 1.0, 2.0]
+    main = rows[1]
+    assert main["task1_L_z"] == res["setup"]["task1"]["L_z"] and main["task2_L_z"] == res["setup"]["task2"]["L_z"]
+    assert main["task1_t5_median_s"] == res["task1"]["t5_median_s"]
+    assert main["task2_rms_px"] == res["task2"]["rms_px"]
+    assert main["task1_adapt_faster_fraction"] == res["task1"]["adapt_faster_fraction"]
+    assert main["task2_depth_ratio_median"] == res["task2"]["depth_ratio_median"]
+    for r in rows:
+        assert r["task2_L_z"] == pytest.approx(r["factor"] * main["task2_L_z"])
+        for key in ("task1_t5_median_s", "task2_rms_px", "task2_max_px", "task2_depth_ratio_median"):
+            assert _finite(r[key]), (r["factor"], key, r[key])
+    # the gain changes the runs: a larger L_z raises z_hat further in the first convergence
+    ratios = [r["task2_depth_ratio_median"] for r in rows]
+    assert len(set(ratios)) == 3
+
+
 def test_figures_exist_with_their_axes(quick_run):
     out, _ = quick_run
     res = json.loads((out / "results.json").read_text())
@@ -93,6 +115,9 @@ def test_report_links_every_png_and_quotes_the_paper(quick_run):
     assert f"{res['task1']['t5_median_s']:.2f} s" in report
     assert f"{res['task2']['rms_px']:.2f} px" in report
     assert "1.6 s" in report and "27 px" in report
+    assert "## Sensitivity to the depth adaptation gain L_z" in report
+    for row in res["sensitivity"]["L_z"]:
+        assert f"{row['task2_rms_px']:.2f} px" in report
 
 
 def test_bad_arguments_raise(tmp_path):
