@@ -239,8 +239,8 @@ def _median_iqr_errorbar(ax, x, med, iqr, **kw) -> None:
     ax.errorbar(xs, m, yerr=np.vstack([lo, hi]), marker="o", capsize=4, **kw)
 
 
-def _log_ticks_at(ax, x) -> None:
-    """Log x axis labelled at the given values only (plain numbers, no minor labels)."""
+def _gain_axis(ax, x, ylabel: str, title: str) -> None:
+    """A log L_z axis labelled at the values run (plain numbers), with labels, legend and grid."""
     from matplotlib.ticker import NullLocator
 
     ax.set_xscale("log")
@@ -248,6 +248,11 @@ def _log_ticks_at(ax, x) -> None:
     ticks = sorted(set(float(v) for v in x))
     ax.set_xticks(ticks, [f"{v:g}" for v in ticks])
     ax.set_xlim(ticks[0] / 1.25, ticks[-1] * 1.25)
+    ax.set_xlabel("depth adaptation gain $L_z$ (normalised units)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
 
 
 def gain_sensitivity(
@@ -271,12 +276,7 @@ def gain_sensitivity(
         ax1, x1, [r["task1_t1_median_s"] for r in rows], [r["task1_t1_iqr_s"] for r in rows], label="|e| < 1 px"
     )
     ax1.axhline(paper_convergence_s, color="k", ls=":", label=f"paper: converged in {paper_convergence_s:g} s")
-    _log_ticks_at(ax1, x1)
-    ax1.set_xlabel("depth adaptation gain $L_z$ (normalised units)")
-    ax1.set_ylabel("Task 1 settling time [s]")
-    ax1.set_title("Task 1: time to settle")
-    ax1.legend(fontsize=8)
-    ax1.grid(alpha=0.3)
+    _gain_axis(ax1, x1, "Task 1 settling time [s]", "Task 1: time to settle")
     x2 = [r["task2_L_z"] for r in rows]
     _median_iqr_errorbar(
         ax2,
@@ -289,11 +289,6 @@ def gain_sensitivity(
     if no_adapt_rms_px is not None:
         ax2.axhline(no_adapt_rms_px, color="C3", ls="--", label="without adaptation")
     ax2.axhline(exact_model_lag_px, color="k", ls=":", label="exact model: $v/K_p$")
-    _log_ticks_at(ax2, x2)
-    ax2.set_xlabel("depth adaptation gain $L_z$ (normalised units)")
-    ax2.set_ylabel("Task 2 RMS |e| after the first lap [px]")
-    ax2.set_title("Task 2: path-following lag")
-    ax2.legend(fontsize=8)
-    ax2.grid(alpha=0.3)
+    _gain_axis(ax2, x2, "Task 2 RMS |e| after the first lap [px]", "Task 2: path-following lag")
     fig.suptitle(title)
     return _save(fig, path)
