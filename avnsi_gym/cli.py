@@ -221,7 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.set_defaults(func=_cmd_evaluate)
 
     t = sub.add_parser("train", help="train a stable-baselines3 surrogate operator from a YAML config")
-    t.add_argument("--config", required=True, help="configs/train/<name>.yaml")
+    t.add_argument(
+        "--config", required=True, help="a shipped preset (ppo, sac) or a YAML path such as configs/train/ppo.yaml"
+    )
     t.add_argument("--out", default=None, help="output folder (default: train_out/<config name>)")
     t.add_argument("--resume", action="store_true", help="continue from the newest checkpoint in --out")
     t.add_argument("--no-progress", action="store_true")

@@ -148,7 +148,9 @@ def _read_yaml(path: str | Path) -> Any:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         problem = " ".join(str(getattr(exc, "problem", None) or exc).split())
         raise ConfigError(f"{path}: malformed YAML{where}: {problem}") from None
-    return {} if data is None else data
+    if data is None:  # an empty (or comments-only) file is almost always a mistake: say so, do not run defaults
+        raise ConfigError(f"{path}: the file is empty (no config keys); omit the config to use the defaults")
+    return data
 
 
 def preset_path(kind: str, name: str) -> Path:

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym.config import ConfigError, _build, _read_yaml, field
+from avnsi_gym.config import ConfigError, _build, _read_yaml, field, list_presets, preset_path
 from avnsi_gym.io import atomic_write_json, atomic_write_text
 from avnsi_gym.operators.policy import RESIDUAL_BASES
 
@@ -148,11 +148,41 @@ def _algo_class(algo: str):
     return getattr(stable_baselines3, algo)
 
 
+def train_config_path(path: str | Path) -> Path:
+    """The YAML file of a training config given as a path or as a shipped preset's name (``ppo``, ``sac``)."""
+    p = Path(path)
+    s = str(path)
+    if not p.is_file() and not s.endswith((".yaml", ".yml")) and "/" not in s:
+        p = preset_path("train", s)
+    if not p.is_file():
+        raise ConfigError(
+            f"training config {s!r} does not exist (or is not a file); shipped presets: "
+            f"{', '.join(list_presets('train'))}"
+        )
+    return p
+
+
+#: the one key a resumed run may change (to train further)
+RESUME_MAY_CHANGE = ("total_timesteps",)
+
+
+def _config_differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """Keys (``a`` or ``a.b`` one level into mappings) whose values differ, except ``RESUME_MAY_CHANGE``."""
+    out = []
+    for k in sorted(set(old) | set(new)):
+        if k in RESUME_MAY_CHANGE:
+            continue
+        a, b = old.get(k), new.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += [f"{k}.{kk}" for kk in sorted(set(a) | set(b)) if a.get(kk) != b.get(kk)]
+        elif a != b:
+            out.append(k)
+    return out
+
+
 def load_train_config(path: str | Path) -> LoadedConfig:
     """Read and validate a training config; ConfigError names the file and the offending key."""
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"training config {str(path)!r} does not exist (or is not a file)")
+    p = train_config_path(path)
     data = _read_yaml(p)
     origin = str(p)
     if not isinstance(data, dict):
@@ -434,6 +464,23 @@ def run_training(config_path: str | Path, out_dir: str | Path, resume: bool = Fa
         raise ValueError(f"--resume: no checkpoint in {str(ckpt_dir)!r}")
     if not resume and found is not None:
         raise ValueError(f"{str(out)!r} already holds checkpoints; pass resume=True (--resume) or use another folder")
+    src = train_config_path(config_path)
+    run_config = out / "config.yaml"
+    if resume:
+        if run_config.is_file():
+            changed = _config_differences(_read_yaml(run_config), cfg.raw)
+            if changed:
+                raise ValueError(
+                    f"--resume: {str(src)!r} differs from the run's {str(run_config)!r} in {', '.join(changed)}; "
+                    f"a resumed run may change only {', '.join(RESUME_MAY_CHANGE)} (start a new run in another --out)"
+                )
+        if found[2] >= tc.total_timesteps:
+            raise ValueError(
+                f"--resume: {str(out)!r} already holds {found[2]} steps, total_timesteps = {tc.total_timesteps}; "
+                "raise total_timesteps in the config to train further"
+            )
+    if src.resolve() != run_config.resolve():  # what this run trains with, before it starts (kept if it is killed)
+        atomic_write_text(run_config, src.read_text())
 
     import torch
     from stable_baselines3.common.logger import configure as configure_logger
@@ -514,9 +561,6 @@ def run_training(config_path: str | Path, out_dir: str | Path, resume: bool = Fa
         "env_id": tc.env_id,
     }
     atomic_write_json(out / "agent.json", agent)
-    src = Path(config_path)
-    if src.resolve() != (out / "config.yaml").resolve():
-        atomic_write_text(out / "config.yaml", src.read_text())
     write_learning_curve(out, curve)
     venv.close()
     if eval_env is not None:
@@ -541,4 +585,4 @@ def run_training(config_path: str | Path, out_dir: str | Path, resume: bool = Fa
     return summary
 
 
-__all__ = ["run_training", "load_train_config", "latest_checkpoint", "TrainConfig"]
+__all__ = ["run_training", "load_train_config", "train_config_path", "latest_checkpoint", "TrainConfig"]

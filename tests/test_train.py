@@ -112,6 +112,35 @@ def test_resume_continues_the_step_count(trained, tmp_path):
     assert latest_checkpoint(out / "checkpoints")[2] == summary["num_timesteps"]
 
 
+def test_resume_with_another_config_is_refused_naming_the_keys(trained, tmp_path):
+    out = trained["out"]
+    steps = latest_checkpoint(out / "checkpoints")[2]
+    other = dict(TINY, seed=7, total_timesteps=steps + 256, hyperparams=dict(TINY["hyperparams"], n_epochs=2))
+    with pytest.raises(ValueError, match=r"differs .* in hyperparams\.n_epochs, seed; a resumed run may change only"):
+        run_training(_write(tmp_path, other), out, resume=True, progress=False)
+    assert latest_checkpoint(out / "checkpoints")[2] == steps  # nothing trained, nothing overwritten
+    assert yaml.safe_load((out / "config.yaml").read_text())["seed"] == TINY["seed"]
+
+
+def test_resume_of_a_finished_run_is_refused(trained, tmp_path):
+    out = trained["out"]
+    steps = latest_checkpoint(out / "checkpoints")[2]
+    before = (out / "training.json").read_text()
+    with pytest.raises(ValueError, match=f"already holds {steps} steps.*raise total_timesteps"):
+        run_training(_write(tmp_path, dict(TINY, total_timesteps=steps)), out, resume=True, progress=False)
+    assert (out / "training.json").read_text() == before
+
+
+def test_shipped_presets_load_by_name_and_empty_files_are_refused(tmp_path):
+    assert load_train_config("ppo").train.algo == "PPO"
+    with pytest.raises(ConfigError, match="'nosuch' does not exist.*shipped presets: ppo, sac"):
+        load_train_config("nosuch")
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("# only a comment\n")
+    with pytest.raises(ConfigError, match="empty.yaml: the file is empty"):
+        load_train_config(empty)
+
+
 def test_fresh_run_into_a_folder_with_checkpoints_is_refused(trained):
     with pytest.raises(ValueError, match="resume"):
         run_training(trained["cfg"], trained["out"], progress=False)
