@@ -4,13 +4,33 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
+
+
+def _check_out(path: str | None, flag: str = "--out", is_file: bool = False) -> None:
+    """Fail before any work if ``path`` (a folder, or a file with ``is_file``) cannot be written."""
+    if path is None:
+        return
+    p = Path(path)
+    if is_file and p.is_dir():
+        raise ValueError(f"{flag} {path!r} is a folder; give a file path")
+    if not is_file and p.exists() and not p.is_dir():
+        raise ValueError(f"{flag} {path!r} exists and is not a folder")
+    anc = (p.parent if is_file else p).absolute()
+    while not anc.exists():
+        anc = anc.parent
+    if not anc.is_dir():
+        raise ValueError(f"{flag} {path!r}: {str(anc)!r} is a file, not a folder")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise ValueError(f"{flag} {path!r}: {str(anc)!r} is not writable")
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from avnsi_gym.demo import run_demo
 
+    _check_out(args.out)
     m = run_demo(args.out, seed=args.seed, duration_s=args.duration, progress=not args.no_progress)
     a, b = m["adaptive"], m["no_adaptation"]
 
@@ -44,6 +64,7 @@ def _parse_kv(items: list[str] | None) -> dict:
 def _cmd_run(args: argparse.Namespace) -> int:
     from avnsi_gym.run import format_summary, run_episode
 
+    _check_out(args.record, "--record", is_file=True)
     result = run_episode(
         args.env,
         scenario=args.scenario,
@@ -65,11 +86,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from avnsi_gym.reproduce import run_reproduce
+    from avnsi_gym.reproduce import QUICK_CAMERAS, run_reproduce
 
+    _check_out(args.out)
+    cameras = 30 if args.cameras is None else args.cameras
+    if args.quick and args.cameras is not None and args.cameras > QUICK_CAMERAS:
+        print(f"note: --quick runs {QUICK_CAMERAS} cameras (--cameras {args.cameras} is not used)", file=sys.stderr)
     r = run_reproduce(
         args.out,
-        cameras=args.cameras,
+        cameras=cameras,
         sim_mode=args.sim_mode,
         quick=args.quick,
         progress=not args.no_progress,
@@ -101,6 +126,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     if args.repeats < 1:
         raise ValueError(f"--repeats must be positive, got {args.repeats}")
+    _check_out(args.out, is_file=True)
     results = run_bench(
         args.repeats, args.budget, progress=not args.no_progress, torch_threads=args.torch_threads or None
     )
@@ -115,7 +141,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 def _names(value: str) -> list[str]:
     """``a,b c`` style lists: comma-separated, and the option may repeat."""
-    return [v for v in value.split(",") if v]
+    names = [v.strip() for v in value.split(",") if v.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of names, got {value!r}")
+    return names
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
@@ -123,6 +152,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be positive, got {args.episodes}")
+    _check_out(args.out)
     r = run_evaluation(
         args.env,
         args.operators or ["none", "repulsive"],
@@ -159,6 +189,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from avnsi_gym.train import run_training
 
     out = args.out or f"train_out/{Path(args.config).stem}"
+    _check_out(out)
     result = run_training(args.config, out, resume=args.resume, progress=not args.no_progress)
     print(json.dumps(result, sort_keys=True, default=str))
     return 0
@@ -167,24 +198,28 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="avnsi-gym", description=__doc__)
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    common = argparse.ArgumentParser(add_help=False)  # --debug also after the command (not reset when absent)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks on errors")
     sub = p.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("demo", help="paper Task 1 with the scripted operator of the first experiment")
+    d = sub.add_parser("demo", parents=[common], help="paper Task 1 with the scripted operator of the first experiment")
     d.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
     d.add_argument("--seed", type=int, default=0, help="seed of the camera and initial estimates")
     d.add_argument("--duration", type=float, default=None, help="episode length [s] (default: 40)")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
     d.set_defaults(func=_cmd_demo)
 
-    rp = sub.add_parser("reproduce", help="every result of the paper's experiment section, with statistics")
+    rp = sub.add_parser(
+        "reproduce", parents=[common], help="every result of the paper's experiment section, with statistics"
+    )
     rp.add_argument("--out", default="reproduce_out", help="output folder (default: reproduce_out)")
-    rp.add_argument("--cameras", type=int, default=30, help="random uncalibrated cameras (default 30)")
+    rp.add_argument("--cameras", type=int, default=None, help="random uncalibrated cameras (default 30; --quick: 3)")
     rp.add_argument("--sim-mode", default="kinematic", choices=["kinematic", "dynamic"])
-    rp.add_argument("--quick", action="store_true", help="3 cameras, shortened runs (about a minute)")
+    rp.add_argument("--quick", action="store_true", help="3 cameras, shortened runs (about 15 s)")
     rp.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     rp.add_argument("--no-progress", action="store_true", help="no progress bar")
     rp.set_defaults(func=_cmd_reproduce)
 
-    b = sub.add_parser("bench", help="speed figures, each beside a baseline measured in the same run")
+    b = sub.add_parser("bench", parents=[common], help="speed figures, each beside a baseline measured in the same run")
     b.add_argument("--repeats", type=int, default=5, help="repeats per figure (median, min, max)")
     b.add_argument("--budget", choices=["full", "tiny"], default="full", help="tiny: seconds, for smoke tests")
     b.add_argument("--json", action="store_true", help="print the results as one JSON object (last line)")
@@ -193,7 +228,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-progress", action="store_true")
     b.set_defaults(func=_cmd_bench)
 
-    ev = sub.add_parser("evaluate", help="operators x scenarios x episodes: table with bootstrap CIs, figures, resume")
+    ev = sub.add_parser(
+        "evaluate", parents=[common], help="operators x scenarios x episodes: table with bootstrap CIs, figures, resume"
+    )
     ev.add_argument(
         "--env",
         default="avnsi_gym/NullSpaceReach-v0",
@@ -220,7 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_cmd_evaluate)
 
-    t = sub.add_parser("train", help="train a stable-baselines3 surrogate operator from a YAML config")
+    t = sub.add_parser(
+        "train", parents=[common], help="train a stable-baselines3 surrogate operator from a YAML config"
+    )
     t.add_argument(
         "--config", required=True, help="a shipped preset (ppo, sac) or a YAML path such as configs/train/ppo.yaml"
     )
@@ -229,7 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(func=_cmd_train)
 
-    r = sub.add_parser("run", help="one episode with any operator; prints the episode safety summary")
+    r = sub.add_parser("run", parents=[common], help="one episode with any operator; prints the episode safety summary")
     r.add_argument("--env", default="avnsi_gym/NullSpaceReach-v0", help="env ID")
     r.add_argument("--scenario", default="empty", help="shipped scenario name or a scenario YAML path")
     r.add_argument("--operator", default="none", help="operator name (see avnsi_gym.operators.operator_names())")

@@ -58,8 +58,12 @@ def run_demo(
         try:
             steps = env.spec.max_episode_steps
             if duration_s is not None:
-                max_steps = max(1, int(round(duration_s * env.unwrapped.config.control_hz)))
-                steps = min(steps, max_steps)
+                hz = env.unwrapped.config.control_hz
+                max_steps = max(1, int(round(duration_s * hz)))
+                if max_steps > steps:
+                    longest = steps / hz
+                    raise ValueError(f"--duration must be at most {longest:g} s (the Task 1 episode), got {duration_s}")
+                steps = max_steps
             with tqdm(total=steps, desc=f"Task 1 ({label})", unit="tick", disable=not progress, leave=False) as bar:
                 runs[label] = rollout(env, make_operator("paper", env), seed, max_steps=max_steps, progress=bar)
             if label == "adaptive":

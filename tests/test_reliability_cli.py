@@ -81,6 +81,17 @@ OUR_ERRORS = [
         ["a_file"],
     ),
     ("bench-zero-repeats", ["bench", "--repeats", "0", "--no-progress"], ["repeats"]),
+    # an --out that cannot be written fails before any work (the bench would run for minutes first)
+    ("bench-out-under-a-file", ["bench", "--out", "{tmp}/a_file/b.json", "--no-progress"], ["--out", "a_file"]),
+    ("demo-too-long", ["demo", "--out", "{tmp}/dl", "--duration", "100", "--no-progress"], ["duration", "40"]),
+    ("run-record-is-a-folder", ["run", "--record", "{tmp}", "--max-steps", "2"], ["--record", "folder"]),
+    (
+        "run-operator-kwarg-lists-accepted",
+        ["run", "--operator", "none", "--operator-arg", "gain=1", "--max-steps", "2"],
+        ["gain", "takes no arguments"],
+    ),
+    ("train-empty-config", ["train", "--config", "{tmp}/empty.yaml", "--out", "{tmp}/t0"], ["empty.yaml", "empty"]),
+    ("train-unknown-preset", ["train", "--config", "nosuch", "--out", "{tmp}/t1"], ["nosuch", "ppo, sac"]),
     (
         "bench-negative-threads",
         ["bench", "--budget", "tiny", "--repeats", "1", "--torch-threads", "-1", "--no-progress"],
@@ -95,17 +106,20 @@ USAGE_ERRORS = [
     ("demo-duration-not-a-number", ["demo", "--duration", "soon"], ["--duration"]),
     ("reproduce-bad-sim-mode", ["reproduce", "--sim-mode", "quantum"], ["--sim-mode"]),
     ("bench-bad-budget", ["bench", "--budget", "huge"], ["--budget"]),
+    ("evaluate-empty-operators", ["evaluate", "--operators", ""], ["--operators"]),
     ("no-command", [], ["command"]),
 ]
 
 DEBUG = [
     ("debug-run-max-steps-zero", ["--debug", "run", "--max-steps", "0"], ["max-steps"]),
     ("debug-demo-duration-zero", ["--debug", "demo", "--out", "{tmp}/dd", "--duration", "0"], ["duration"]),
+    ("debug-after-the-command", ["run", "--max-steps", "0", "--debug"], ["max-steps"]),
 ]
 
 
 def _write_inputs(tmp) -> None:
     (tmp / "a_file").write_text("not a folder\n")
+    (tmp / "empty.yaml").write_text("# nothing but a comment\n")
     (tmp / "malformed.yaml").write_text("name: x\nobstacles: [\n")
     (tmp / "unknown_key.yaml").write_text("name: x\nobstacles:\n  - {shape: box, position_m: [1, 1, 1], colour: red}\n")
     (tmp / "q_out.yaml").write_text("name: x\nq_start_rad: [100, 0, 0, 0, 0, 0]\n")

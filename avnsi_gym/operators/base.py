@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
@@ -38,4 +39,12 @@ def make_operator(name: str, env: Any, **kwargs) -> Operator:
     """Build operator ``name`` for ``env`` (its unwrapped env supplies d_max, dt and the task)."""
     if name not in _REGISTRY:
         raise ValueError(f"unknown operator {name!r}; available: {', '.join(operator_names())}")
-    return _REGISTRY[name](env, **kwargs)
+    factory = _REGISTRY[name]
+    params = list(inspect.signature(factory).parameters.values())[1:]  # after env
+    if not any(p.kind is p.VAR_KEYWORD for p in params):
+        accepted = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+        unknown = sorted(set(kwargs) - set(accepted))
+        if unknown:
+            takes = f"it takes: {', '.join(accepted)}" if accepted else "it takes no arguments"
+            raise ValueError(f"operator {name!r} has no argument(s) {', '.join(unknown)}; {takes}")
+    return factory(env, **kwargs)
