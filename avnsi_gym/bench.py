@@ -102,7 +102,11 @@ FIGURES: tuple[tuple[str, str, str], ...] = (
     ("reset_ms", "ms", "reset(), kinematic, empty"),
     ("reset_clutter_ms", "ms", "reset(), kinematic, clutter (layout drawn)"),
     ("control_law_us_per_tick", "us", "numpy control law, observe + command"),
-    ("planner_search_s", "s", "one `planner` search (its defaults; a ball sweeping through the start posture's elbow)"),
+    (
+        "planner_search_s",
+        "s",
+        "one warm `planner` search (1500 flange axes, tiny budget 200; a ball sweeping through the elbow)",
+    ),
     ("planner_search_over_env_tick_ratio", "x", "one planner search / one env tick, kinematic, empty"),
     ("panda_reach_steps_per_s", "steps/s", "panda-gym PandaReach-v3 step"),
     ("kinematic_over_panda_reach_ratio", "x", "kinematic empty / PandaReach-v3 steps/s"),
@@ -438,8 +442,8 @@ def _control_law_us(ctl0: Any, ticks: list[tuple]) -> Pair:
 
 
 def _planner_search_s(n_directions: int) -> Pair:
-    """One search of the ``planner`` operator with its default settings (``n_directions`` flange axes): the
-    start posture of the reach env, a 4.5 cm ball crossing its elbow at 0.1 m/s half way through the horizon."""
+    """One warm search of the ``planner`` operator with its default settings (``n_directions`` flange axes):
+    the start posture of the reach env, a 4.5 cm ball crossing its elbow at 0.1 m/s half way through the horizon."""
     from avnsi_gym.config import load_config
     from avnsi_gym.envs.null_space_env import EnvConfig
     from avnsi_gym.operators.planner import PlannerConfig
@@ -450,12 +454,17 @@ def _planner_search_s(n_directions: int) -> Pair:
     t_rel = np.arange(int(round(cfg.horizon_s / cfg.sample_s)) + 1) * cfg.sample_s
     v = np.array([0.0, 0.1, 0.0])
     track = CapsuleTrack.extrapolated(frames[2][:3, 3] - v * cfg.horizon_s / 2, v, np.zeros(3), 0.045, t_rel)
-    clock = _Clock()
-    with clock:
+
+    def search():
         plan_null_space_path(
             q, frames[-1][:3, 3], 0.0, [track], cfg.sample_s, v_max_rad_s=0.5, step_s=cfg.step_s,
             n_directions=n_directions, margins_m=tuple(cfg.margins_m), goal_weight=cfg.goal_weight,
         )  # fmt: skip
+
+    search()  # untimed: a process's first search pays imports and first-call costs (about twice a warm one)
+    clock = _Clock()
+    with clock:
+        search()
     return clock.per(1, 1.0)
 
 
