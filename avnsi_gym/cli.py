@@ -126,6 +126,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     if args.repeats < 1:
         raise ValueError(f"--repeats must be positive, got {args.repeats}")
+    if args.torch_threads < 0:
+        raise ValueError(f"--torch-threads must be 0 (torch's default) or a positive count, got {args.torch_threads}")
     _check_out(args.out, is_file=True)
     results = run_bench(
         args.repeats, args.budget, progress=not args.no_progress, torch_threads=args.torch_threads or None
@@ -152,6 +154,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be positive, got {args.episodes}")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise ValueError(f"--max-steps must be a positive number of ticks, got {args.max_steps}")
     _check_out(args.out)
     r = run_evaluation(
         args.env,

@@ -1,5 +1,6 @@
 """The PyBullet GUI path (render_mode="human", gui_sliders) under a virtual X server, when one is installed."""
 
+import os
 import shutil
 import subprocess
 import sys
@@ -35,3 +36,18 @@ def test_human_render_mode_with_gui_sliders_under_xvfb():
         timeout=180,
     )
     assert proc.returncode == 0 and "GUI-OK" in proc.stdout, proc.stderr[-3000:]
+
+
+def test_human_render_mode_without_a_display_is_a_clear_error():
+    """Without DISPLAY PyBullet's GUI would print "cannot connect to X server" and end the process."""
+    code = (
+        "import gymnasium as gym, avnsi_gym\n"
+        "try:\n"
+        "    gym.make('avnsi_gym/NullSpaceReach-v0', render_mode='human')\n"
+        "except RuntimeError as exc:\n"
+        "    print('ERR:', exc)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "ERR:" in proc.stdout and "DISPLAY is not set" in proc.stdout and "xvfb-run" in proc.stdout, proc.stdout

@@ -81,6 +81,7 @@ OUR_ERRORS = [
         ["a_file"],
     ),
     ("bench-zero-repeats", ["bench", "--repeats", "0", "--no-progress"], ["repeats"]),
+    ("evaluate-negative-max-steps", ["evaluate", "--max-steps", "-3", "--out", "{tmp}/e0"], ["--max-steps"]),
     # an --out that cannot be written fails before any work (the bench would run for minutes first)
     ("bench-out-under-a-file", ["bench", "--out", "{tmp}/a_file/b.json", "--no-progress"], ["--out", "a_file"]),
     ("demo-too-long", ["demo", "--out", "{tmp}/dl", "--duration", "100", "--no-progress"], ["duration", "40"]),
@@ -95,7 +96,7 @@ OUR_ERRORS = [
     (
         "bench-negative-threads",
         ["bench", "--budget", "tiny", "--repeats", "1", "--torch-threads", "-1", "--no-progress"],
-        ["torch"],
+        ["--torch-threads"],
     ),
 ]
 

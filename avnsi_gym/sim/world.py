@@ -93,6 +93,12 @@ class BulletWorld:
     """A UR5 on a workbench in its own PyBullet client (DIRECT, or GUI for ``render_mode='human'``)."""
 
     def __init__(self, gui: bool = False):
+        if gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            # PyBullet would print "cannot connect to X server" and end the whole process
+            raise RuntimeError(
+                "render_mode='human' opens the PyBullet GUI, which needs an X display: DISPLAY is not set "
+                "(run under xvfb-run, or use render_mode='rgb_array')"
+            )
         with _quiet_c_stdout():
             self.client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self._closed = False
