@@ -150,6 +150,23 @@ def test_keyboard_reads_a_pipe_and_stops_at_eof(env):
         os.close(r)
 
 
+def test_keyboard_says_when_the_input_is_not_a_terminal_and_when_it_ends(env):
+    r, w = os.pipe()
+    try:
+        os.write(w, b"1+")
+        os.close(w)
+        out = io.StringIO()
+        op = KeyboardOperator(env, input_fd=r, output=out)
+        obs, info = env.reset(seed=0)
+        op.act(obs, info)
+        op.act(obs, info)
+        text = out.getvalue()
+        assert "not a terminal" in text and text.count("the input ended") == 1, text
+        op.close()
+    finally:
+        os.close(r)
+
+
 def test_keyboard_without_a_file_descriptor_raises(env):
     op = KeyboardOperator(env, input_fd=io.StringIO(), output=io.StringIO())
     with pytest.raises(ValueError, match="cannot read keys"):

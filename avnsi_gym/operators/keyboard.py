@@ -136,7 +136,8 @@ class KeyboardOperator:
         fd = self._resolve_fd()
         self._fd = fd
         self._eof = False
-        if termios is not None and os.isatty(fd):
+        is_tty = os.isatty(fd)
+        if termios is not None and is_tty:
             self._saved_attrs = termios.tcgetattr(fd)
             atexit.register(self.close)
             try:
@@ -147,6 +148,8 @@ class KeyboardOperator:
         self._started = True
         if self.status and not self._help_printed:
             self._help_printed = True
+            if not is_tty:
+                self.output.write("keyboard: the input is not a terminal; keys are read from it as they arrive\n")
             self.output.write(
                 f"keys: 1-6 select joint | + / = raise, - lower intent by {self.step:g} d_max "
                 f"({self.step * self.d_max_rad_s:g} rad/s) | space zero joint | 0 zero all | q quit\n"
@@ -195,6 +198,9 @@ class KeyboardOperator:
                 break
             if not data:
                 self._eof = True
+                if self.status:
+                    self.output.write("\nkeyboard: the input ended; the intent stays as it is\n")
+                    self.output.flush()
                 break
             n += len(data)
             self.handle_keys(data.decode("utf-8", errors="ignore"))
