@@ -194,7 +194,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     out = args.out or f"train_out/{Path(args.config).stem}"
     _check_out(out)
-    result = run_training(args.config, out, resume=args.resume, progress=not args.no_progress)
+    if args.total_timesteps is not None and args.total_timesteps < 1:
+        raise ValueError(f"--total-timesteps must be a positive number of steps, got {args.total_timesteps}")
+    result = run_training(
+        args.config, out, resume=args.resume, progress=not args.no_progress, total_timesteps=args.total_timesteps
+    )
     print(json.dumps(result, sort_keys=True, default=str))
     return 0
 
@@ -269,6 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument("--out", default=None, help="output folder (default: train_out/<config name>)")
     t.add_argument("--resume", action="store_true", help="continue from the newest checkpoint in --out")
+    t.add_argument(
+        "--total-timesteps", type=int, default=None, metavar="N", help="replace the config's total_timesteps"
+    )
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(func=_cmd_train)
 

@@ -451,10 +451,24 @@ def write_learning_curve(out: Path, curve: list[tuple[int, float, int]]) -> Path
     return path
 
 
-def run_training(config_path: str | Path, out_dir: str | Path, resume: bool = False, progress: bool = True) -> dict:
-    """Train the agent of ``config_path`` into ``out_dir`` (see the module doc); returns a summary dict."""
+def run_training(
+    config_path: str | Path,
+    out_dir: str | Path,
+    resume: bool = False,
+    progress: bool = True,
+    total_timesteps: int | None = None,
+) -> dict:
+    """Train the agent of ``config_path`` into ``out_dir`` (see the module doc); returns a summary dict.
+
+    ``total_timesteps`` replaces the config's (a short smoke run of a shipped config, or training further on
+    ``resume``); ``training.json`` records the total used.
+    """
     t0 = time.perf_counter()
     cfg = load_train_config(config_path)
+    if total_timesteps is not None:
+        if isinstance(total_timesteps, bool) or not isinstance(total_timesteps, int) or total_timesteps < 1:
+            raise ValueError(f"total_timesteps must be a positive integer, got {total_timesteps!r}")
+        cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, total_timesteps=total_timesteps))
     tc = cfg.train
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -477,7 +491,7 @@ def run_training(config_path: str | Path, out_dir: str | Path, resume: bool = Fa
         if found[2] >= tc.total_timesteps:
             raise ValueError(
                 f"--resume: {str(out)!r} already holds {found[2]} steps, total_timesteps = {tc.total_timesteps}; "
-                "raise total_timesteps in the config to train further"
+                "raise total_timesteps (in the config, or --total-timesteps) to train further"
             )
     if src.resolve() != run_config.resolve():  # what this run trains with, before it starts (kept if it is killed)
         atomic_write_text(run_config, src.read_text())
@@ -570,6 +584,7 @@ def run_training(config_path: str | Path, out_dir: str | Path, resume: bool = Fa
         prev = json.loads((out / "training.json").read_text())
     summary = {
         "num_timesteps": int(model.num_timesteps),
+        "total_timesteps": tc.total_timesteps,
         "start_timesteps": before,
         "seed": tc.seed,
         "algo": tc.algo,

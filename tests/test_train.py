@@ -112,6 +112,16 @@ def test_resume_continues_the_step_count(trained, tmp_path):
     assert latest_checkpoint(out / "checkpoints")[2] == summary["num_timesteps"]
 
 
+def test_total_timesteps_argument_replaces_the_config_and_extends_on_resume(trained, tmp_path):
+    out = tmp_path / "short"
+    small = run_training(trained["cfg"], out, progress=False, total_timesteps=256)
+    assert small["total_timesteps"] == 256 and 256 <= small["num_timesteps"] < TINY["total_timesteps"]
+    more = run_training(trained["cfg"], out, resume=True, progress=False, total_timesteps=small["num_timesteps"] + 256)
+    assert more["start_timesteps"] == small["num_timesteps"] and more["num_timesteps"] > small["num_timesteps"]
+    with pytest.raises(ValueError, match="total_timesteps must be a positive integer"):
+        run_training(trained["cfg"], tmp_path / "bad", progress=False, total_timesteps=0)
+
+
 def test_resume_with_another_config_is_refused_naming_the_keys(trained, tmp_path):
     out = trained["out"]
     steps = latest_checkpoint(out / "checkpoints")[2]
