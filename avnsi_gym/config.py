@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import os
 import re
 import typing
 from collections.abc import Mapping
@@ -153,6 +154,17 @@ def _read_yaml(path: str | Path) -> Any:
     return data
 
 
+def looks_like_path(source: str) -> bool:
+    """Whether a config source names a file (ends in .yaml/.yml or has a folder part) rather than a preset."""
+    return source.endswith((".yaml", ".yml")) or "/" in source or os.sep in source
+
+
+def source_path(kind: str, source: str | Path) -> Path:
+    """The YAML file a config source names: the path itself, or the shipped preset ``configs/<kind>/<name>.yaml``."""
+    s = str(source)
+    return Path(s) if looks_like_path(s) else preset_path(kind, s)
+
+
 def preset_path(kind: str, name: str) -> Path:
     """Path of the shipped preset ``configs/<kind>/<name>.yaml``."""
     return configs_dir() / kind / f"{name}.yaml"
@@ -192,7 +204,7 @@ def load_config(
         source = "default"
     if isinstance(source, (str, Path)):
         s = str(source)
-        path = Path(s) if (s.endswith((".yaml", ".yml")) or "/" in s) else preset_path(kind, s)
+        path = source_path(kind, s)
         if not path.is_file():
             known = ", ".join(list_presets(kind))
             raise ConfigError(f"unknown {kind} config {s!r}: no file {path}; shipped presets: {known}")

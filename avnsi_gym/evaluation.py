@@ -67,6 +67,7 @@ from typing import Any
 
 import numpy as np
 
+from avnsi_gym.config import looks_like_path
 from avnsi_gym.io import atomic_savefig, atomic_write_json, atomic_write_text
 
 DEFAULT_ENV_ID = "avnsi_gym/NullSpaceReach-v0"
@@ -178,10 +179,6 @@ def _env_for(spec: Any, env_id: str) -> str:
     return TRACK_ENV_ID if tasks == {"circle"} else env_id
 
 
-def _looks_like_path(s: str) -> bool:
-    return s.endswith((".yaml", ".yml")) or "/" in s or os.sep in s
-
-
 def resolve_scenarios(scenarios: Sequence[str], env_id: str) -> tuple[list[Unit], dict[str, list[tuple[str, str]]]]:
     """The units (scenario x split) to run and the groups (``split:S`` -> unit keys); ValueError on a bad entry."""
     from avnsi_gym.scenarios import SPLITS, load_scenario, scenario_names
@@ -208,7 +205,7 @@ def resolve_scenarios(scenarios: Sequence[str], env_id: str) -> tuple[list[Unit]
                     units.setdefault(u.key, u)
                     members.append(u.key)
             groups[arg] = members
-        elif not _looks_like_path(arg):
+        elif not looks_like_path(arg):
             if arg not in shipped:
                 raise ValueError(
                     f"unknown scenario {arg!r}; shipped: {', '.join(shipped)}; or split:train, split:heldout, "

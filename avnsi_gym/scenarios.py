@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym.config import ConfigError, field, list_presets, load_config, preset_path
+from avnsi_gym.config import ConfigError, field, list_presets, load_config, looks_like_path, preset_path
 
 SHAPES = ("box", "cylinder", "capsule", "sphere")
 SPLITS = ("train", "heldout")
@@ -230,7 +230,7 @@ def scenario_names() -> list[str]:
 
 def load_scenario(source: str | Path | dict[str, Any] | ScenarioSpec) -> ScenarioSpec:
     """A shipped scenario name, a path to a user's YAML file, a mapping or a spec."""
-    if isinstance(source, str) and not source.endswith((".yaml", ".yml")) and "/" not in source:
+    if isinstance(source, str) and not looks_like_path(source):
         if not preset_path("scenarios", source).is_file():
             raise ConfigError(f"unknown scenario {source!r}; shipped: {', '.join(scenario_names())}, or a YAML path")
     return load_config(ScenarioSpec, "scenarios", source)

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym.config import ConfigError, _build, _read_yaml, field, list_presets, preset_path
+from avnsi_gym.config import ConfigError, _build, _read_yaml, field, list_presets, source_path
 from avnsi_gym.io import atomic_write_json, atomic_write_text
 from avnsi_gym.operators.policy import RESIDUAL_BASES
 
@@ -150,13 +150,10 @@ def _algo_class(algo: str):
 
 def train_config_path(path: str | Path) -> Path:
     """The YAML file of a training config given as a path or as a shipped preset's name (``ppo``, ``sac``)."""
-    p = Path(path)
-    s = str(path)
-    if not p.is_file() and not s.endswith((".yaml", ".yml")) and "/" not in s:
-        p = preset_path("train", s)
+    p = source_path("train", path)
     if not p.is_file():
         raise ConfigError(
-            f"training config {s!r} does not exist (or is not a file); shipped presets: "
+            f"training config {str(path)!r} does not exist (or is not a file); shipped presets: "
             f"{', '.join(list_presets('train'))}"
         )
     return p
@@ -478,7 +475,7 @@ def run_training(
         raise ValueError(f"--resume: no checkpoint in {str(ckpt_dir)!r}")
     if not resume and found is not None:
         raise ValueError(f"{str(out)!r} already holds checkpoints; pass resume=True (--resume) or use another folder")
-    src = train_config_path(config_path)
+    src = Path(cfg.origin)  # the file load_train_config read
     run_config = out / "config.yaml"
     if resume:
         if run_config.is_file():
