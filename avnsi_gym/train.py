@@ -441,7 +441,10 @@ def write_learning_curve(out: Path, curve: list[tuple[int, float, int]]) -> Path
     ax.set_xlabel("timesteps")
     ax.set_ylabel("reward per step")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.lines:
+        ax.legend(fontsize=8)
+    else:  # a run too short to finish an episode or an evaluation
+        ax.text(0.5, 0.5, "no episode finished yet", ha="center", va="center", transform=ax.transAxes)
     fig.tight_layout()
     path = atomic_savefig(fig, out / "learning_curve.png", dpi=110)
     plt.close(fig)
