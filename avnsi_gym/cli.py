@@ -28,7 +28,7 @@ def _check_out(path: str | None, flag: str = "--out", is_file: bool = False) -> 
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from avnsi_gym.demo import run_demo
+    from avnsi_gym.experiments.demo import run_demo
 
     _check_out(args.out)
     m = run_demo(args.out, seed=args.seed, duration_s=args.duration, progress=not args.no_progress)
@@ -62,7 +62,7 @@ def _parse_kv(items: list[str] | None) -> dict:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from avnsi_gym.run import format_summary, run_episode
+    from avnsi_gym.experiments.run import format_summary, run_episode
 
     _check_out(args.record, "--record", is_file=True)
     result = run_episode(
@@ -86,7 +86,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from avnsi_gym.reproduce import QUICK_CAMERAS, run_reproduce
+    from avnsi_gym.experiments.reproduce import QUICK_CAMERAS, run_reproduce
 
     _check_out(args.out)
     cameras = 30 if args.cameras is None else args.cameras
@@ -121,8 +121,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from avnsi_gym.bench import format_table, run_bench
-    from avnsi_gym.io import atomic_write_json
+    from avnsi_gym.experiments.bench import format_table, run_bench
+    from avnsi_gym.experiments.io import atomic_write_json
 
     if args.repeats < 1:
         raise ValueError(f"--repeats must be positive, got {args.repeats}")
@@ -150,7 +150,7 @@ def _names(value: str) -> list[str]:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from avnsi_gym.evaluation import format_table, parse_operator_args, run_evaluation
+    from avnsi_gym.experiments.evaluate import format_table, parse_operator_args, run_evaluation
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be positive, got {args.episodes}")
@@ -190,7 +190,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from avnsi_gym.train import run_training
+    from avnsi_gym.experiments.train import run_training
 
     out = args.out or f"train_out/{Path(args.config).stem}"
     _check_out(out)

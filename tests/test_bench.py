@@ -1,4 +1,4 @@
-"""avnsi_gym.bench: every figure is there, positive or a documented None; the table names each one.
+"""avnsi_gym.experiments.bench: every figure is there, positive or a documented None; the table names each one.
 
 No timed assertions: the figures depend on the machine and its load.
 """
@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from avnsi_gym import bench
+from avnsi_gym.experiments import bench
 
 REQUIRED = (
     "kinematic_steps_per_s",

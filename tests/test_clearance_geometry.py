@@ -1,7 +1,7 @@
 """The reported clearance against an independent pure-numpy geometry (issue 3: "within 1 mm").
 
 The robot's collision shapes are read from the URDF the world loads (cylinders: joint housings and
-tubes), placed with the DH frames of :func:`avnsi_gym.ur5.fk_dh_frames`. For a convex obstacle O and a
+tubes), placed with the DH frames of :func:`avnsi_gym.robot.ur5.fk_dh_frames`. For a convex obstacle O and a
 cylinder of radius r around the axis segment [a, b], the distance is exactly
 
     dist(O, cylinder) = dist(O, [a, b]) - r
@@ -25,9 +25,9 @@ import pybullet
 import pytest
 import yaml
 
-from avnsi_gym import ur5
-from avnsi_gym.planning import rotation_rpy as rot_rpy
+from avnsi_gym.operators.planning import rotation_rpy as rot_rpy
 from avnsi_gym.resources import ur5_urdf_path
+from avnsi_gym.robot import ur5
 from avnsi_gym.sim import BulletWorld
 from tests.helpers import Q_START, random_camera
 

@@ -47,7 +47,7 @@ def test_atomic_writes_make_ordinary_readable_files(tmp_path):
     import os
     import stat
 
-    from avnsi_gym.io import atomic_write_json
+    from avnsi_gym.experiments.io import atomic_write_json
 
     path = atomic_write_json(tmp_path / "r.json", {"a": float("nan"), "b": [1, 2]})
     mode = stat.S_IMODE(os.stat(path).st_mode)

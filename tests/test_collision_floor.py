@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from avnsi_gym import ur5
-from avnsi_gym.scenarios import ObstacleSpec
+from avnsi_gym.robot import ur5
+from avnsi_gym.scene.scenarios import ObstacleSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,7 +39,7 @@ def _unit(v):
 
 @pytest.mark.parametrize("r", REACHABLE_R, ids=lambda r: str(r.tolist()))
 def test_ik_axis_solutions_hit_r_and_axis(floor, r, rng):
-    """Every branch returned lands on r with flange z-axis n, by avnsi_gym.ur5's own DH model."""
+    """Every branch returned lands on r with flange z-axis n, by avnsi_gym.robot.ur5's own DH model."""
     n = _unit(rng.normal(size=(40, 3)))
     total = 0
     for ni in n:
@@ -80,7 +80,7 @@ def test_newton_project_converges_onto_r(floor, rng):
 
 
 def test_fk_batch_matches_ur5(rng):
-    """The batched FK the search uses (avnsi_gym.ur5 on a (N, 6) batch) equals the per-posture FK."""
+    """The batched FK the search uses (avnsi_gym.robot.ur5 on a (N, 6) batch) equals the per-posture FK."""
     Q = rng.uniform(-np.pi, np.pi, (10, 6))
     frames = ur5.fk_dh_frames(Q)
     for k, q in enumerate(Q):

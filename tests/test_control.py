@@ -6,10 +6,10 @@ import sys
 import numpy as np
 import pytest
 
-from avnsi_gym.camera import CameraConfig, sample_initial_estimates
 from avnsi_gym.control import AdaptiveVisionController, ControllerConfig, jacobian_terms, pinv_2x3, saturate
 from avnsi_gym.control import regressors as reg
-from avnsi_gym.ur5 import fk_dh, position_jacobian_dh
+from avnsi_gym.robot.ur5 import fk_dh, position_jacobian_dh
+from avnsi_gym.sensing.camera import CameraConfig, sample_initial_estimates
 from tests.helpers import Q_START, random_camera
 
 SCALE = 1000.0
@@ -205,7 +205,10 @@ def test_bad_controller_input():
 
 
 def test_control_and_camera_do_not_import_pybullet():
-    code = "import sys, avnsi_gym.control, avnsi_gym.camera, avnsi_gym.tasks; assert 'pybullet' not in sys.modules"
+    code = (
+        "import sys, avnsi_gym.control, avnsi_gym.sensing.camera, avnsi_gym.envs.tasks; "
+        "assert 'pybullet' not in sys.modules"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

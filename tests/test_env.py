@@ -199,7 +199,7 @@ def test_lyapunov_non_increasing_noise_free_episode(seed):
 
 
 def test_task1_converges_and_adaptation_is_faster_for_most_cameras():
-    from avnsi_gym.episodes import settling_time_s
+    from avnsi_gym.experiments.rollout import settling_time_s
     from avnsi_gym.operators import make_operator
 
     faster = 0
@@ -248,7 +248,7 @@ def test_track_target_follows_table1_circle():
 
 def test_paper_literal_gains_are_practically_the_ablation():
     """The documented reason the paper's L = 0.001 is not the default: in our units it barely adapts."""
-    from avnsi_gym.episodes import settling_time_s
+    from avnsi_gym.experiments.rollout import settling_time_s
 
     def t5(**kw):
         env = gym.make("avnsi_gym/NullSpaceReach-v0", **kw)

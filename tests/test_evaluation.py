@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import avnsi_gym  # noqa: F401 - registers the env IDs
-from avnsi_gym.evaluation import (
+from avnsi_gym.experiments.evaluate import (
     FILES,
     TRACK_ENV_ID,
     MissingDependencyError,
@@ -25,7 +25,7 @@ from avnsi_gym.evaluation import (
     resolve_scenarios,
     run_evaluation,
 )
-from avnsi_gym.safety import SafetyConfig, SafetyMonitor
+from avnsi_gym.safety.monitor import SafetyConfig, SafetyMonitor
 
 ENV = "avnsi_gym/NullSpaceReach-v0"
 OPS = ["none", "repulsive"]
@@ -126,7 +126,7 @@ def test_killed_run_resumes_every_episode_once(tmp_path):
     args = {k: v for k, v in grid.items() if k != "progress"}
     code = textwrap.dedent(
         f"""
-        from avnsi_gym.evaluation import run_evaluation
+        from avnsi_gym.experiments.evaluate import run_evaluation
         run_evaluation(out_dir={str(killed)!r}, progress=False, **{args!r})
         """
     )

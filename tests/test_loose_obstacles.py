@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from avnsi_gym.config import ConfigError
-from avnsi_gym.scenarios import load_scenario
+from avnsi_gym.scene.scenarios import load_scenario
 from avnsi_gym.sim import BulletWorld
 
 #: wrist 1 joint 0.11 m above the bench, the wrist pointing up; nothing below z = 0.06

@@ -6,7 +6,7 @@ import pytest
 
 from avnsi_gym.operators import make_operator
 from avnsi_gym.operators.grab_link import GrabLinkOperator, cartesian_to_action, damped_pinv
-from avnsi_gym.ur5 import fk_dh_frames
+from avnsi_gym.robot.ur5 import fk_dh_frames
 
 CONVERGE_STEPS = 180  # 6 s at 30 Hz with d = 0: |e| is far below 1 px by then
 GRAB_STEPS = 30  # 1 s

@@ -6,7 +6,7 @@ import pytest
 
 from avnsi_gym.operators import make_operator
 from avnsi_gym.operators.repulsive import push_speed
-from avnsi_gym.scenarios import load_scenario, scenario_names
+from avnsi_gym.scene.scenarios import load_scenario, scenario_names
 
 TASK_ENV = {"setpoint": "avnsi_gym/NullSpaceReach-v0", "circle": "avnsi_gym/NullSpaceTrack-v0"}
 

@@ -30,7 +30,7 @@ def test_wheel_contains_assets_and_configs(wheel):
     assert "avnsi_gym/_assets/ur5/ur5.urdf" in names
     assert "avnsi_gym/_assets/marker/marker_plate.obj" in names
     assert "avnsi_gym/_agents/residual_ppo/model.zip" in names  # the shipped surrogate operator
-    assert "avnsi_gym/vision/render.py" in names
+    assert "avnsi_gym/sensing/render.py" in names
     for cfg in (
         "controller/default.yaml",
         "controller/paper_literal.yaml",

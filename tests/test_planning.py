@@ -5,11 +5,10 @@ import numpy as np
 import pybullet
 import pytest
 
-from avnsi_gym import ur5
 from avnsi_gym.config import ConfigError
-from avnsi_gym.evaluation import DEFAULT_ENV_ID, SPLIT_PREFIX, episode_seed, resolve_scenarios
+from avnsi_gym.experiments.evaluate import DEFAULT_ENV_ID, SPLIT_PREFIX, episode_seed, resolve_scenarios
 from avnsi_gym.operators import make_operator
-from avnsi_gym.planning import (
+from avnsi_gym.operators.planning import (
     CAPSULE_RADIUS_M,
     CapsuleTrack,
     arm_capsules,
@@ -20,6 +19,7 @@ from avnsi_gym.planning import (
     self_motion_samples,
     wrap_rad,
 )
+from avnsi_gym.robot import ur5
 from avnsi_gym.sim import BulletWorld
 
 Q_START = np.array([0.0, -1.2, 1.5, -1.9, -np.pi / 2, 0.0])

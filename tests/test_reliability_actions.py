@@ -17,7 +17,7 @@ from hypothesis.extra import numpy as hnp
 import avnsi_gym  # noqa: F401  (registers the IDs)
 from avnsi_gym.envs.null_space_env import NullSpaceEnv
 from avnsi_gym.operators import make_operator
-from avnsi_gym.scenarios import scenario_names
+from avnsi_gym.scene.scenarios import scenario_names
 
 ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 OPERATORS = ("none", "paper", "repulsive", "grab_link", "human_paper")

@@ -18,14 +18,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import avnsi_gym  # noqa: F401
-from avnsi_gym.camera import CameraConfig
 from avnsi_gym.config import ConfigError, load_config, preset_path
 from avnsi_gym.control import ControllerConfig
 from avnsi_gym.envs.null_space_env import EnvConfig, NullSpaceEnv, RewardConfig
 from avnsi_gym.operators import make_operator
 from avnsi_gym.operators.human_model import HumanModelConfig
 from avnsi_gym.operators.repulsive import RepulsiveConfig
-from avnsi_gym.safety import SafetyConfig
+from avnsi_gym.safety.monitor import SafetyConfig
+from avnsi_gym.sensing.camera import CameraConfig
 
 ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 

@@ -22,10 +22,10 @@ import numpy as np
 import pytest
 
 import avnsi_gym  # noqa: F401
-from avnsi_gym.camera import CameraConfig, PinholeCamera, sample_initial_estimates
 from avnsi_gym.config import ConfigError
 from avnsi_gym.control import AdaptiveVisionController, ControllerConfig
-from avnsi_gym.ur5 import JOINT_LIMIT_RAD, fk_dh, position_jacobian_dh
+from avnsi_gym.robot.ur5 import JOINT_LIMIT_RAD, fk_dh, position_jacobian_dh
+from avnsi_gym.sensing.camera import CameraConfig, PinholeCamera, sample_initial_estimates
 from tests.helpers import Q_START, random_camera
 
 ENV_ID = "avnsi_gym/NullSpaceReach-v0"

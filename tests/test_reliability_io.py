@@ -21,7 +21,7 @@ import pytest  # noqa: E402
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from avnsi_gym import io as aio  # noqa: E402
+from avnsi_gym.experiments import io as aio  # noqa: E402
 
 OLD = '{"old": true}\n'
 
@@ -193,7 +193,7 @@ def test_killed_writer_leaves_the_old_file_intact(target):
     code = textwrap.dedent(
         f"""
         import sys, time
-        from avnsi_gym import io
+        from avnsi_gym.experiments import io
         def slow(fh):
             fh.write(b'{{"new": ')
             fh.flush()

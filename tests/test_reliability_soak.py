@@ -18,7 +18,7 @@ import pytest
 
 import avnsi_gym  # noqa: F401
 from avnsi_gym.operators import make_operator
-from avnsi_gym.scenarios import scenario_names
+from avnsi_gym.scene.scenarios import scenario_names
 
 ENV_IDS = ("avnsi_gym/NullSpaceReach-v0", "avnsi_gym/NullSpaceTrack-v0")
 OPERATORS = ("none", "paper", "repulsive", "grab_link", "human_paper", "random")

@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from avnsi_gym.reproduce import run_reproduce
+from avnsi_gym.experiments.reproduce import run_reproduce
 
 REQUIRED = {
     "task1": (

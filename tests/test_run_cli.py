@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from avnsi_gym.cli import main
-from avnsi_gym.run import camera_view
+from avnsi_gym.experiments.run import camera_view
 
 
 def test_run_json_is_one_valid_object_on_the_last_line():

@@ -7,8 +7,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import avnsi_gym
 from avnsi_gym.config import ConfigError
-from avnsi_gym.safety import SafetyConfig
-from avnsi_gym.scenarios import draw_layout, load_scenario, scenario_names
+from avnsi_gym.safety.monitor import SafetyConfig
+from avnsi_gym.scene.scenarios import draw_layout, load_scenario, scenario_names
 from avnsi_gym.sim import BulletWorld
 from tests.helpers import push_joints_2_and_3_after_convergence
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from avnsi_gym.resources import ur5_urdf_path
+from avnsi_gym.robot.ur5 import fk_dh, fk_dh_frames
 from avnsi_gym.sim import BulletWorld
-from avnsi_gym.ur5 import fk_dh, fk_dh_frames
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,7 +32,7 @@ def test_urdf_forward_kinematics_matches_dh(world, rng):
 
 def test_jacobian_matches_finite_differences(world, rng):
     """Richardson-extrapolated central differences (PyBullet's link positions carry ~1e-8 m of rounding)."""
-    from avnsi_gym.ur5 import position_jacobian_dh
+    from avnsi_gym.robot.ur5 import position_jacobian_dh
 
     def central(q, j, h):
         dq = np.zeros(6)

@@ -23,7 +23,7 @@ def tf():
 
 
 def test_oracle_tracks_interpolate_the_replayed_positions(tf):
-    from avnsi_gym.scenarios import ObstacleSpec
+    from avnsi_gym.scene.scenarios import ObstacleSpec
 
     spec = ObstacleSpec(name="f", shape="capsule", position_m=[0, 0, 0], radius_m=0.05, length_m=0.2,
                         orientation_rpy_rad=[np.pi / 2, 0.0, 0.0])  # fmt: skip

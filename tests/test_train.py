@@ -1,4 +1,4 @@
-"""avnsi_gym.train: a tiny residual-PPO run, checkpoints loading through the policy operator, resume."""
+"""avnsi_gym.experiments.train: a tiny residual-PPO run, checkpoints loading through the policy operator, resume."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ import yaml
 pytest.importorskip("stable_baselines3")
 
 from avnsi_gym.config import ConfigError  # noqa: E402
+from avnsi_gym.experiments.train import latest_checkpoint, load_train_config, run_training  # noqa: E402
 from avnsi_gym.operators import make_operator  # noqa: E402
-from avnsi_gym.train import latest_checkpoint, load_train_config, run_training  # noqa: E402
 
 TINY = {
     "algo": "PPO",

@@ -7,16 +7,16 @@ import cv2
 import numpy as np
 import pytest
 
-from avnsi_gym.camera import PinholeCamera, look_at_rotation
-from avnsi_gym.sim.world import BulletWorld
-from avnsi_gym.vision import aruco
-from avnsi_gym.vision.render import (
+from avnsi_gym.sensing import aruco
+from avnsi_gym.sensing.camera import PinholeCamera, look_at_rotation
+from avnsi_gym.sensing.render import (
     MARKER_SIDE_M,
     MarkerPlate,
     RenderedFeatureSensor,
     SensorConfig,
     marker_asset_paths,
 )
+from avnsi_gym.sim.world import BulletWorld
 
 ROOT = Path(__file__).resolve().parents[1]
 Q_FACING = np.array([0.3, -1.3, 1.4, -0.1, -np.pi / 2, 0.0])  # flange normal horizontal, free in front

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from avnsi_gym.config import ConfigError, load_config
-from avnsi_gym.vision.faults import FaultConfig, FaultInjector, distort_points
+from avnsi_gym.sensing.faults import FaultConfig, FaultInjector, distort_points
 
 K = np.array([[1750.0, 0.0, 731.0], [0.0, 1740.0, 529.0], [0.0, 0.0, 1.0]])
 

@@ -6,14 +6,14 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from avnsi_gym.config import ConfigError, load_config
-from avnsi_gym.vision.pose import (
+from avnsi_gym.sensing.pose import (
     PoseAmbiguityResolver,
     ambiguity_ratio,
     offset_shift_px,
     rotation_angle_deg,
     square_pose_candidates,
 )
-from avnsi_gym.vision.render import MARKER_SIDE_M, PLATE_THICKNESS_M, SensorConfig
+from avnsi_gym.sensing.render import MARKER_SIDE_M, PLATE_THICKNESS_M, SensorConfig
 
 K = np.array([[1771.3, 0.0, 737.4], [0.0, 1787.6, 552.6], [0.0, 0.0, 1.0]])  # the seed-0 Task 1 camera
 T = np.array([-0.02, -0.01, 1.78])  # marker centre in the camera frame [m]

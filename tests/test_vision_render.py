@@ -5,9 +5,9 @@ import pybullet
 import pytest
 from pybullet_utils.bullet_client import BulletClient
 
-from avnsi_gym.camera import PinholeCamera, look_at_rotation
+from avnsi_gym.sensing.camera import PinholeCamera, look_at_rotation
+from avnsi_gym.sensing.render import CameraRenderer, MarkerPlate, Roi
 from avnsi_gym.sim.world import BulletWorld
-from avnsi_gym.vision.render import CameraRenderer, MarkerPlate, Roi
 
 RADIUS_M = 0.012
 NEAR_M, FAR_M = 0.05, 10.0

@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 import gymnasium as gym  # noqa: E402
 
 import avnsi_gym  # noqa: E402,F401  (registers the env IDs)
-from avnsi_gym.io import atomic_write_json  # noqa: E402
+from avnsi_gym.experiments.io import atomic_write_json  # noqa: E402
 from avnsi_gym.operators import make_operator  # noqa: E402
 from avnsi_gym.sim.world import _quiet_c_stdout  # noqa: E402
 

@@ -3,10 +3,10 @@
 The image task holds the flange point r(t); the operator's intent d only moves the arm in the 3-dim null space of
 the task Jacobian, so (up to the controller's null-space leak) r(t) is the same for every operator, and the `none`
 operator (d = 0) reveals it. This tool replays `none` on every episode of ``--scenario`` at ``--split`` (reset seeds
-from ``avnsi_gym.evaluation.episode_seed``, exactly as ``avnsi-gym evaluate --scenarios split:S --episodes N --seed
-SEED`` draws them) and, for each tick where `none` is in collision, searches the postures q with fk(q) = r(t) for one
-that is collision-free against the obstacles at their pose of that tick. An episode with a tick where no such
-posture exists is in collision for *every* operator: the number k of those episodes over N is a floor on the
+from ``avnsi_gym.experiments.evaluate.episode_seed``, exactly as ``avnsi-gym evaluate --scenarios split:S --episodes
+N --seed SEED`` draws them) and, for each tick where `none` is in collision, searches the postures q with fk(q) =
+r(t) for one that is collision-free against the obstacles at their pose of that tick. An episode with a tick where
+no such posture exists is in collision for *every* operator: the number k of those episodes over N is a floor on the
 scenario's collision rate.
 
 **Collision rule.** A posture is free when its minimum signed distance over the six moving links (shoulder ..
@@ -59,12 +59,12 @@ import gymnasium as gym  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import avnsi_gym  # noqa: E402,F401  (registers the env IDs)
-from avnsi_gym import ur5  # noqa: E402
-from avnsi_gym.evaluation import DEFAULT_ENV_ID, SPLIT_PREFIX, episode_seed, resolve_scenarios  # noqa: E402
-from avnsi_gym.io import atomic_write_json  # noqa: E402
+from avnsi_gym.experiments.evaluate import DEFAULT_ENV_ID, SPLIT_PREFIX, episode_seed, resolve_scenarios  # noqa: E402
+from avnsi_gym.experiments.io import atomic_write_json  # noqa: E402
 from avnsi_gym.operators import make_operator  # noqa: E402
+from avnsi_gym.robot import ur5  # noqa: E402
+from avnsi_gym.robot.ur5 import fibonacci_sphere, ik_axis  # noqa: E402,F401  (re-exported for the tests)
 from avnsi_gym.sim import BulletWorld  # noqa: E402
-from avnsi_gym.ur5 import fibonacci_sphere, ik_axis  # noqa: E402,F401  (re-exported for the tests)
 
 LINKS = ("shoulder", "upper_arm", "forearm", "wrist1", "wrist2", "wrist3")
 #: PyBullet closest-point query radius [m]; a link with nothing closer reports this distance
@@ -74,7 +74,7 @@ GRID, DENSE_GRID, N_RANDOM, N_REFINE = 2000, 8000, 1000, 20
 SEARCH_SEED = 12345
 
 
-# -- projection onto fk(q) = r (the closed-form IK and the batched FK are avnsi_gym.ur5's) -------------------------
+# -- projection onto fk(q) = r (the closed-form IK and the batched FK are avnsi_gym.robot.ur5's) ---------------------
 
 
 def newton_project(q: np.ndarray, r: np.ndarray, iters: int = 40, lam: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:

@@ -5,7 +5,7 @@ how fast the arm can get there. This tool asks whether a *path* exists: from the
 ``--start-s`` (the image task has converged and r stays put), through the self-motion manifold of r, that keeps
 clear of the obstacles at their true future poses (an oracle: the replayed `none` episode's obstacle positions,
 not an extrapolation) with no joint faster than the speed limit. The search is the ``planner`` operator's
-(:func:`avnsi_gym.planning.plan_null_space_path`: capsule arm model, 1500 flange axes, 0.5 s steps, obstacle
+(:func:`avnsi_gym.operators.planning.plan_null_space_path`: capsule arm model, 1500 flange axes, 0.5 s steps, obstacle
 samples every 0.1 s), run on margins from 0.06 m down to -0.1 m, reporting the largest met.
 
 **Speed limit.** The intent is bounded per joint, |d_i| <= d_max, and moves the arm by q_dot = N d / c_d with N an
@@ -43,9 +43,9 @@ import gymnasium as gym  # noqa: E402
 from collision_floor import episode_parser, replay_none, selected_episodes, write_result  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from avnsi_gym.evaluation import episode_seed  # noqa: E402
+from avnsi_gym.experiments.evaluate import episode_seed  # noqa: E402
 from avnsi_gym.operators.planner import bounding_capsule  # noqa: E402
-from avnsi_gym.planning import CapsuleTrack, plan_null_space_path  # noqa: E402
+from avnsi_gym.operators.planning import CapsuleTrack, plan_null_space_path  # noqa: E402
 
 MARGINS_M = (0.06, 0.04, 0.02, 0.0, -0.01, -0.02, -0.05, -0.1)
 SAMPLE_S, STEP_S, N_DIRECTIONS = 0.1, 0.5, 1500

@@ -20,7 +20,7 @@ sys.path.insert(0, str(ROOT))
 
 import cv2  # noqa: E402
 
-from avnsi_gym.vision import aruco  # noqa: E402
+from avnsi_gym.sensing import aruco  # noqa: E402
 
 OUT_DIR = ROOT / "envs" / "assets" / "marker"
 OBJ_NAME = "marker_plate.obj"

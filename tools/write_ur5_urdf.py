@@ -1,7 +1,7 @@
 """Write ``envs/assets/ur5/ur5.urdf`` from the UR5's published DH parameters.
 
 Every joint frame is the standard-DH frame, so ``q`` in PyBullet equals the DH ``theta`` and
-the URDF's forward kinematics equal :func:`avnsi_gym.ur5.fk_dh` exactly. Links are primitive
+the URDF's forward kinematics equal :func:`avnsi_gym.robot.ur5.fk_dh` exactly. Links are primitive
 cylinders (joint housings and tubes between joint origins) with the published link masses;
 the feature point ("marker_link") is a fixed massless-ish link at the flange origin.
 
@@ -19,7 +19,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from avnsi_gym import ur5  # noqa: E402
+from avnsi_gym.robot import ur5  # noqa: E402
 
 OUT = ROOT / "envs" / "assets" / "ur5" / "ur5.urdf"
 

@@ -17,14 +17,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from avnsi_gym import ur5
-from avnsi_gym.camera import CameraConfig, PinholeCamera, sample_camera, sample_initial_estimates
 from avnsi_gym.config import ConfigError, field, load_config
 from avnsi_gym.control import AdaptiveVisionController, ControllerConfig
-from avnsi_gym.safety import SafetyConfig, SafetyMonitor
-from avnsi_gym.scenarios import ObstacleInstance, ScenarioSpec, draw_layout, load_scenario
+from avnsi_gym.envs.tasks import CircleTask, SetpointTask
+from avnsi_gym.robot import ur5
+from avnsi_gym.safety.monitor import SafetyConfig, SafetyMonitor
+from avnsi_gym.scene.scenarios import ObstacleInstance, ScenarioSpec, draw_layout, load_scenario
+from avnsi_gym.sensing.camera import CameraConfig, PinholeCamera, sample_camera, sample_initial_estimates
 from avnsi_gym.sim import BulletWorld
-from avnsi_gym.tasks import CircleTask, SetpointTask
 
 SIM_MODES = ("kinematic", "dynamic")
 CAMERA_MODES = ("analytic", "rendered")
@@ -180,7 +180,7 @@ class NullSpaceEnv(gym.Env):
         self.render_view = _choice("render_view", render_view, RENDER_VIEWS)
         self.sensor_config = None
         if camera_mode == "rendered":
-            from avnsi_gym.vision.render import SensorConfig
+            from avnsi_gym.sensing.render import SensorConfig
 
             self.sensor_config = load_config(SensorConfig, "sensor", sensor)
         elif sensor is not None:
@@ -219,7 +219,7 @@ class NullSpaceEnv(gym.Env):
         self.sensor = None
         self._plate = None
         if self.camera_mode == "rendered":
-            from avnsi_gym.vision.render import MarkerPlate
+            from avnsi_gym.sensing.render import MarkerPlate
 
             self._plate = MarkerPlate.attach(self.world.client, self.world.robot_id, self.world.marker_link)
         self.obstacles: list[ObstacleInstance] = []
@@ -294,7 +294,7 @@ class NullSpaceEnv(gym.Env):
         ccfg = self.controller_config
         tz0, tk0 = sample_initial_estimates(rng, cam, self.camera_config, ccfg.image_scale_px, ccfg.n_k)
         if self.camera_mode == "rendered":
-            from avnsi_gym.vision.render import RenderedFeatureSensor
+            from avnsi_gym.sensing.render import RenderedFeatureSensor
 
             if self.sensor is None:
                 self.sensor = RenderedFeatureSensor(self.world.client, cam, self.sensor_config, rng, plate=self._plate)
@@ -571,7 +571,7 @@ class NullSpaceEnv(gym.Env):
         if self.render_view in ("third_person", "both"):
             views.append(self.world.render_third_person())
         if self.render_view in ("camera", "both"):
-            from avnsi_gym.vision.render import camera_view_image
+            from avnsi_gym.sensing.render import camera_view_image
 
             views.append(
                 camera_view_image(

@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym import ur5
 from avnsi_gym.control.linalg import damped_pinv, jacobian_terms, saturate
 from avnsi_gym.operators.base import register_operator
+from avnsi_gym.robot import ur5
 
 
 def cartesian_to_action(

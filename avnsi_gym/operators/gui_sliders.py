@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym import ur5
 from avnsi_gym.operators.base import register_operator
+from avnsi_gym.robot import ur5
 from avnsi_gym.sim.world import pybullet  # imported there with its start-up banner silenced
 
 #: PyBullet connection methods that have a GUI (and so debug parameters)

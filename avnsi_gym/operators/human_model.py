@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym import ur5
 from avnsi_gym.config import field, load_config
 from avnsi_gym.operators.base import Operator, make_operator, register_operator
+from avnsi_gym.robot import ur5
 
 #: the shipped preset of ``configs/operators/``
 DEFAULT_PRESET = "human_model"

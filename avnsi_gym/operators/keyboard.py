@@ -32,8 +32,8 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from avnsi_gym import ur5
 from avnsi_gym.operators.base import register_operator
+from avnsi_gym.robot import ur5
 
 try:  # POSIX only; without them the operator still reads keys, it just cannot set cbreak mode
     import termios

@@ -1,13 +1,13 @@
 """``planner``: a surrogate operator that plans the null-space motion around moving obstacles.
 
-When an obstacle starts moving, or changes velocity, while the image target is fixed (a ``setpoint`` task, so
-the image task holds the flange point r), the operator extrapolates every moving obstacle at its present
-velocity over ``horizon_s`` and plans a path on the self-motion manifold of r that keeps the arm the largest
-margin away from them at the intent's speed limit (:func:`avnsi_gym.planning.plan_null_space_path`); the intent
-then tracks that path, ``d = c_d (q_dot_ref + track_gain_1_s (q_ref - q))`` (joint 6 left alone), which the
-null-space projector passes unchanged because the path keeps r. Everywhere else -- no moving obstacle, a moving
-image target, no feasible path, or the plan's horizon run out -- the intent is the ``fallback`` potential field's
-(``repulsive``: the potential field with look-ahead and the pull-back to the nominal posture).
+When an obstacle starts moving, or changes velocity, while the image target is fixed (a ``setpoint`` task, so the
+image task holds the flange point r), the operator extrapolates every moving obstacle at its present velocity over
+``horizon_s`` and plans a path on the self-motion manifold of r that keeps the arm the largest margin away from them
+at the intent's speed limit (:func:`avnsi_gym.operators.planning.plan_null_space_path`); the intent then tracks that
+path, ``d = c_d (q_dot_ref + track_gain_1_s (q_ref - q))`` (joint 6 left alone), which the null-space projector
+passes unchanged because the path keeps r. Everywhere else -- no moving obstacle, a moving image target, no feasible
+path, or the plan's horizon run out -- the intent is the ``fallback`` potential field's (``repulsive``: the
+potential field with look-ahead and the pull-back to the nominal posture).
 
 Like ``repulsive``, the operator reads the obstacles' present pose and velocity from the env (what a person
 sees); it never reads their future.
@@ -20,12 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym import ur5
 from avnsi_gym.config import ConfigError, field, load_config
 from avnsi_gym.control.linalg import saturate
 from avnsi_gym.operators.base import register_operator
+from avnsi_gym.operators.planning import CapsuleTrack, NullSpacePlan, plan_null_space_path, rotation_rpy
 from avnsi_gym.operators.repulsive import RepulsiveOperator
-from avnsi_gym.planning import CapsuleTrack, NullSpacePlan, plan_null_space_path, rotation_rpy
+from avnsi_gym.robot import ur5
 
 
 @dataclass(frozen=True)

@@ -39,8 +39,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from avnsi_gym import ur5
 from avnsi_gym.operators.base import register_operator
+from avnsi_gym.robot import ur5
 
 ALGOS = ("PPO", "SAC", "TD3", "A2C")
 #: operators a residual agent can act on top of (each takes ``config=``, a preset name or path)

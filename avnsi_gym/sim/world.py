@@ -47,8 +47,8 @@ with _quiet_c_stdout((sys.stdout, sys.stderr)):
     import pybullet
 from pybullet_utils.bullet_client import BulletClient  # noqa: E402
 
-from avnsi_gym import ur5  # noqa: E402
 from avnsi_gym.resources import ur5_urdf_path  # noqa: E402
+from avnsi_gym.robot import ur5  # noqa: E402
 
 #: workbench top surface is the world's z = 0 plane; the robot base stands on it at the origin
 BENCH_HALF_EXTENTS_M = (0.9, 0.7, 0.4)

@@ -41,7 +41,7 @@ import gymnasium as gym
 import numpy as np
 
 import avnsi_gym  # noqa: F401  (registers the env IDs)
-from avnsi_gym import ur5
+from avnsi_gym.robot import ur5
 from avnsi_gym.sim import BulletWorld
 from avnsi_gym.sim.world import pybullet  # imported there with PyBullet's build-time banner silenced
 
@@ -447,7 +447,7 @@ def _planner_search_s(n_directions: int) -> Pair:
     from avnsi_gym.config import load_config
     from avnsi_gym.envs.null_space_env import EnvConfig
     from avnsi_gym.operators.planner import PlannerConfig
-    from avnsi_gym.planning import CapsuleTrack, plan_null_space_path
+    from avnsi_gym.operators.planning import CapsuleTrack, plan_null_space_path
 
     cfg, q = PlannerConfig(), np.asarray(load_config(EnvConfig, "env", "reach").q_start_rad, dtype=float)
     frames = ur5.fk_dh_frames(q)

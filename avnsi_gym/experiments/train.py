@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from avnsi_gym.config import ConfigError, _build, _read_yaml, field, list_presets, source_path
-from avnsi_gym.io import atomic_write_json, atomic_write_text
+from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text
 from avnsi_gym.operators.policy import RESIDUAL_BASES
 
 ALGOS = ("PPO", "SAC")
@@ -423,7 +423,7 @@ def write_learning_curve(out: Path, curve: list[tuple[int, float, int]]) -> Path
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from avnsi_gym.io import atomic_savefig
+    from avnsi_gym.experiments.io import atomic_savefig
 
     fig, ax = plt.subplots(figsize=(7, 4))
     if curve:

@@ -68,7 +68,7 @@ from typing import Any
 import numpy as np
 
 from avnsi_gym.config import looks_like_path
-from avnsi_gym.io import atomic_savefig, atomic_write_json, atomic_write_text
+from avnsi_gym.experiments.io import atomic_savefig, atomic_write_json, atomic_write_text
 
 DEFAULT_ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 TRACK_ENV_ID = "avnsi_gym/NullSpaceTrack-v0"
@@ -181,7 +181,7 @@ def _env_for(spec: Any, env_id: str) -> str:
 
 def resolve_scenarios(scenarios: Sequence[str], env_id: str) -> tuple[list[Unit], dict[str, list[tuple[str, str]]]]:
     """The units (scenario x split) to run and the groups (``split:S`` -> unit keys); ValueError on a bad entry."""
-    from avnsi_gym.scenarios import SPLITS, load_scenario, scenario_names
+    from avnsi_gym.scene.scenarios import SPLITS, load_scenario, scenario_names
 
     if isinstance(scenarios, str) or not scenarios:
         raise ValueError(f"scenarios must be a non-empty list of names, split:S or YAML paths, got {scenarios!r}")
@@ -303,7 +303,7 @@ def parse_operator_args(items: Iterable[str] | None) -> dict[str, dict]:
 
 def _run_job(job: Job) -> dict[str, Any]:
     """Run one episode; return its episodes.csv row. Top level: picklable for process pools and Ray."""
-    from avnsi_gym.run import run_episode
+    from avnsi_gym.experiments.run import run_episode
 
     env_kwargs = {"scenario_split": job.scenario_split} if job.scenario_split is not None else None
     result = run_episode(
@@ -344,7 +344,7 @@ def _fmt(v: Any) -> str:
         return repr(float(v))
     if isinstance(v, str):
         return v
-    from avnsi_gym.io import _jsonable
+    from avnsi_gym.experiments.io import _jsonable
 
     return json.dumps(_jsonable(v), sort_keys=True)
 

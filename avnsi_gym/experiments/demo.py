@@ -9,9 +9,9 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from avnsi_gym import plots
-from avnsi_gym.episodes import Trajectory, rollout, settling_time_s
-from avnsi_gym.io import atomic_write_json
+from avnsi_gym.experiments import plots
+from avnsi_gym.experiments.io import atomic_write_json
+from avnsi_gym.experiments.rollout import Trajectory, rollout, settling_time_s
 from avnsi_gym.operators import make_operator
 
 ENV_ID = "avnsi_gym/NullSpaceReach-v0"

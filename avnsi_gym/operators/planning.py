@@ -3,14 +3,14 @@
 While the image task holds the flange point r, the arm can only move along the self-motion manifold
 ``{q : fk(q) = r}`` (3-dim: the flange axis direction, 2 dims, and the rotation about it, which moves
 nothing but wrist 3). :func:`plan_null_space_path` samples that manifold with the closed-form UR5 IK
-(:func:`avnsi_gym.ur5.ik_axis` over a Fibonacci sphere of flange axes, every branch), and searches a
+(:func:`avnsi_gym.robot.ur5.ik_axis` over a Fibonacci sphere of flange axes, every branch), and searches a
 time-expanded graph over the samples for a path from the present posture that keeps every link at least a
 margin away from obstacles whose motion over the horizon is given (e.g. extrapolated at their present
 velocity), moving no joint faster than a speed limit. Margins are tried largest first; among the paths
 at the largest feasible margin it returns the one of least joint travel, ending near a goal posture.
 
 **Arm model.** Each moving link is two capsules that contain the URDF's cylinders
-(:data:`avnsi_gym.ur5.LINK_HOUSING_M`, :data:`~avnsi_gym.ur5.LINK_TUBE_RADIUS_M`): the joint housing
+(:data:`avnsi_gym.robot.ur5.LINK_HOUSING_M`, :data:`~avnsi_gym.robot.ur5.LINK_TUBE_RADIUS_M`): the joint housing
 (its axis segment, of the housing's length) and the tube between the link's joint origin and the next.
 A capsule contains its cylinder, so the model's clearance is never larger than PyBullet's (it is smaller
 by at most a housing radius, near a housing's end). Obstacles are capsules too (a sphere is a capsule of
@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from avnsi_gym import ur5
+from avnsi_gym.robot import ur5
 
 #: per arm capsule (12: housing then tube, shoulder .. wrist 3): the link index and the radius [m]
 CAPSULE_LINK = np.repeat(np.arange(ur5.N_JOINTS), 2)

@@ -10,8 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from avnsi_gym.episodes import Trajectory  # noqa: E402
-from avnsi_gym.io import atomic_savefig  # noqa: E402
+from avnsi_gym.experiments.io import atomic_savefig  # noqa: E402
+from avnsi_gym.experiments.rollout import Trajectory  # noqa: E402
 
 JOINT_LABELS = [f"joint {i}" for i in range(1, 7)]
 
@@ -265,7 +265,7 @@ def gain_sensitivity(
 ) -> Path:
     """Left: Task 1 time to 5 px and 1 px vs L_z; right: Task 2 RMS lag vs L_z (medians over cameras, IQR bars).
 
-    ``rows`` are ``results["sensitivity"]["L_z"]`` of :func:`avnsi_gym.reproduce.run_reproduce`.
+    ``rows`` are ``results["sensitivity"]["L_z"]`` of :func:`avnsi_gym.experiments.reproduce.run_reproduce`.
     """
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.5, 3.9), constrained_layout=True)
     x1 = [r["task1_L_z"] for r in rows]

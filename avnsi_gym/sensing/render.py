@@ -1,4 +1,4 @@
-"""Render what a :class:`~avnsi_gym.camera.PinholeCamera` sees with PyBullet's TinyRenderer, and the
+"""Render what a :class:`~avnsi_gym.sensing.camera.PinholeCamera` sees with PyBullet's TinyRenderer, and the
 rendered feature sensor built on it (an ArUco plate that follows the flange, ROI rendering, detection,
 faults). Takes a ``BulletClient``; knows no env.
 
@@ -23,12 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from avnsi_gym.camera import PinholeCamera
 from avnsi_gym.config import ConfigError, field
 from avnsi_gym.resources import assets_dir
-from avnsi_gym.vision import aruco
-from avnsi_gym.vision.faults import FaultConfig, FaultInjector
-from avnsi_gym.vision.pose import PoseAmbiguityResolver, ambiguity_ratio, offset_shift_px, square_pose_candidates
+from avnsi_gym.sensing import aruco
+from avnsi_gym.sensing.camera import PinholeCamera
+from avnsi_gym.sensing.faults import FaultConfig, FaultInjector
+from avnsi_gym.sensing.pose import PoseAmbiguityResolver, ambiguity_ratio, offset_shift_px, square_pose_candidates
 
 #: (a, b) added to (u, v) before the NDC mapping; see the module docstring
 PIXEL_SHIFT = (0.0, 1.0)
@@ -146,7 +146,7 @@ class MarkerPlate:
     centre is ``r + 2 mm n``: a face closer than about 1 mm to the coplanar cap loses the depth test to it
     in TinyRenderer (0.5 mm did). The sensor reports the point ``face_offset_m`` behind the printed
     centre, i.e. ``r`` (``SensorConfig.correct_face_offset``); where that point is in the image depends on
-    the plate's pose, which the sensor estimates (``avnsi_gym.vision.pose``), resolving the grazing-view
+    the plate's pose, which the sensor estimates (``avnsi_gym.sensing.pose``), resolving the grazing-view
     ambiguity with the plate's world orientation (:attr:`rotation`, the robot's forward kinematics).
     """
 
@@ -286,7 +286,7 @@ class RenderedFeatureSensor:
 
     A detection is not measured (``info["rejected"]`` says why; the ROI still follows it) when it is seen
     nearly edge-on (``min_side_ratio``) or when the face-offset correction needs the plate's pose and the
-    pose cannot be told from its mirror image (``pose_*``; :mod:`avnsi_gym.vision.pose`).
+    pose cannot be told from its mirror image (``pose_*``; :mod:`avnsi_gym.sensing.pose`).
     """
 
     def __init__(

@@ -1,7 +1,7 @@
 """ArUco marker texture generation and detection (pure OpenCV/numpy, no PyBullet).
 
 Pixel convention (OpenCV): pixel ``(col i, row j)`` has its centre at ``(u, v) = (i, j)``, the same
-convention as :meth:`avnsi_gym.camera.PinholeCamera.project` and as :mod:`avnsi_gym.vision.render`.
+convention as :meth:`avnsi_gym.sensing.camera.PinholeCamera.project` and as :mod:`avnsi_gym.sensing.render`.
 The marker centre is the intersection of the diagonals of the four refined outer corners: under a
 perspective projection that is exactly the image of the marker's physical centre (a projective map
 preserves incidence), whereas the mean of the corners is biased by the perspective (DESIGN §5).

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from avnsi_gym.config import ConfigError, field
-from avnsi_gym.scenarios import BODY_REGIONS
+from avnsi_gym.scene.scenarios import BODY_REGIONS
 
 
 @dataclass(frozen=True)

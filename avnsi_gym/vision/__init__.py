@@ -1,1 +1,0 @@
-"""Rendered camera: PyBullet rendering from a PinholeCamera, ArUco marker detection, sensor faults."""
