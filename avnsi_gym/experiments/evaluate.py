@@ -56,24 +56,22 @@ import json
 import math
 import os
 import time
-import warnings
 import zlib
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from avnsi_gym.config import looks_like_path
+from avnsi_gym.experiments.executor import BACKENDS, MissingDependencyError, execute, import_ray, one_line
 from avnsi_gym.experiments.io import atomic_savefig, atomic_write_json, atomic_write_text
+from avnsi_gym.experiments.stats import CI_LEVEL, CI_RESAMPLES, bootstrap_ci
 
 DEFAULT_ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 TRACK_ENV_ID = "avnsi_gym/NullSpaceTrack-v0"
 DEFAULT_OUT_DIR = "evaluation_out"
-BACKENDS = ("local", "ray")
 SIM_MODES = ("kinematic", "dynamic")
 SPLIT_PREFIX = "split:"
 FIXED_SPLIT = "fixed"
@@ -85,9 +83,6 @@ _INT_COLUMNS = ("episode", "seed")
 #: keys of run_episode's result that are not part of the episode summary
 _RUN_META = ("env", "scenario", "operator", "sim_mode", "seed")
 FORMAT_VERSION = 1
-CI_LEVEL = 0.95
-CI_RESAMPLES = 9999
-CI_SEED = 20240601
 #: summary metric -> (episodes.csv column, per-episode transform, label with unit)
 METRICS: dict[str, tuple[str, Callable[[Any], float], str]] = {
     "collision_rate": ("collision_count", lambda v: float(v > 0), "collision rate"),
@@ -108,10 +103,6 @@ FILES = {
     "task_error_figure": "task_error.png",
 }
 LOCK_FILE = ".evaluation.lock"
-
-
-class MissingDependencyError(ImportError, RuntimeError):
-    """An optional dependency (Ray) is not installed."""
 
 
 # -- the plan ---------------------------------------------------------------------------------------------------
@@ -166,10 +157,6 @@ def episode_seed(seed: int, scenario: str, episode: int) -> int:
     return int(ss.generate_state(1, dtype=np.uint32)[0])
 
 
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
-
-
 def _is_randomised(spec: Any) -> bool:
     return spec.clutter is not None or spec.sweep is not None or spec.q_start_low_rad is not None
 
@@ -222,7 +209,7 @@ def resolve_scenarios(scenarios: Sequence[str], env_id: str) -> tuple[list[Unit]
             try:
                 spec = load_scenario(str(path))
             except ValueError as exc:
-                raise ValueError(f"scenario file {arg!r}: {_one_line(exc)}") from None
+                raise ValueError(f"scenario file {arg!r}: {one_line(exc)}") from None
             digest = hashlib.sha256(path.read_bytes()).hexdigest()
             split = spec.split if _is_randomised(spec) else FIXED_SPLIT
             u = Unit(arg, split, spec, spec.split if _is_randomised(spec) else None, _env_for(spec, env_id), digest)
@@ -274,7 +261,7 @@ def _check_operator_construction(operators: list[str], kwargs: dict[str, dict], 
                     op = make_operator(name, env, **kwargs.get(name, {}))
                 except Exception as exc:  # any construction failure is a bad argument here
                     raise ValueError(
-                        f"operator {name!r} with {kwargs.get(name, {})} cannot be built for {env_id}: {_one_line(exc)}"
+                        f"operator {name!r} with {kwargs.get(name, {})} cannot be built for {env_id}: {one_line(exc)}"
                     ) from None
                 if hasattr(op, "close"):
                     op.close()
@@ -301,7 +288,7 @@ def parse_operator_args(items: Iterable[str] | None) -> dict[str, dict]:
 # -- one episode (in a worker) ------------------------------------------------------------------------------------
 
 
-def _run_job(job: Job) -> dict[str, Any]:
+def run_job(job: Job) -> dict[str, Any]:
     """Run one episode; return its episodes.csv row. Top level: picklable for process pools and Ray."""
     from avnsi_gym.experiments.run import run_episode
 
@@ -509,7 +496,7 @@ def _check_and_merge_arguments(path: Path, args: dict[str, Any], has_rows: bool)
     try:
         old = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read {path}: {_one_line(exc)}") from None
+        raise ValueError(f"cannot read {path}: {one_line(exc)}") from None
     if not isinstance(old, dict) or old.get("format") != FORMAT_VERSION:
         raise ValueError(f"{path} was written by another version of the evaluation (format); use a new out_dir")
     for key in ("env_id", "seed", "sim_mode", "max_steps"):
@@ -559,138 +546,7 @@ def _folder_lock(out: Path):
         fh.close()
 
 
-# -- execution ------------------------------------------------------------------------------------------------------
-
-
-def _import_ray():
-    try:
-        import ray
-    except ImportError:
-        raise MissingDependencyError(
-            'backend="ray" needs Ray, which is not installed: pip install "avnsi-gym[ray]"'
-        ) from None
-    return ray
-
-
-def _exit_with_parent(parent_pid: int, period_s: float = 0.5) -> None:
-    """Pool-worker initializer: leave when the evaluating process is gone (killed), instead of idling forever."""
-    import threading
-
-    def watch() -> None:
-        while True:
-            time.sleep(period_s)
-            if os.getppid() != parent_pid:
-                os._exit(1)
-
-    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
-
-
-def _execute_local(jobs: list[Job], workers: int, on_result: Callable[[dict], None]) -> list[tuple[Job, str]]:
-    failures: list[tuple[Job, str]] = []
-    if workers <= 1 or len(jobs) <= 1:
-        for job in jobs:
-            try:
-                row = _run_job(job)
-            except Exception as exc:  # reported with the episode after the rest has run
-                failures.append((job, f"{type(exc).__name__}: {_one_line(exc)}"))
-                continue
-            on_result(row)
-        return failures
-    pool = ProcessPoolExecutor(
-        max_workers=min(workers, len(jobs)),
-        mp_context=get_context("spawn"),
-        initializer=_exit_with_parent,
-        initargs=(os.getpid(),),
-    )
-    try:
-        futures = {pool.submit(_run_job, job): job for job in jobs}
-        for fut in as_completed(futures):
-            try:
-                row = fut.result()
-            except Exception as exc:
-                failures.append((futures[fut], f"{type(exc).__name__}: {_one_line(exc)}"))
-                continue
-            on_result(row)
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-    return failures
-
-
-def _execute_ray(
-    jobs: list[Job], workers: int, address: str | None, on_result: Callable[[dict], None]
-) -> list[tuple[Job, str]]:
-    ray = _import_ray()
-    started = False
-    if not ray.is_initialized():
-        if address:
-            ray.init(address=address)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False)
-        started = True
-    failures: list[tuple[Job, str]] = []
-    pending: list[Any] = []
-    try:
-        task = ray.remote(num_cpus=1, max_retries=0)(_run_job)
-        refs = {task.remote(job): job for job in jobs}
-        pending = list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                try:
-                    row = ray.get(ref)
-                except Exception as exc:  # a RayTaskError wraps the worker's exception
-                    cause = getattr(exc, "cause", None) or exc
-                    failures.append((refs[ref], f"{type(cause).__name__}: {_one_line(cause)}"))
-                    continue
-                on_result(row)
-    finally:
-        for ref in pending:
-            with contextlib.suppress(Exception):
-                ray.cancel(ref)
-        if started:
-            ray.shutdown()
-    return failures
-
-
 # -- statistics -----------------------------------------------------------------------------------------------------
-
-
-def bootstrap_ci(
-    values: Iterable[Any],
-    level: float = CI_LEVEL,
-    n_resamples: int = CI_RESAMPLES,
-    seed: int = CI_SEED,
-    statistic: Callable[..., Any] = np.mean,
-) -> list[float] | None:
-    """Bootstrap CI of ``statistic`` (default the mean; it must take ``axis=``), by scipy.stats.bootstrap:
-    BCa, percentile where BCa is undefined, fixed seed.
-
-    None and non-finite values are left out; no value gives None; one value or a constant sample ``c``
-    gives ``[c, c]``. The interval always contains the sample's own statistic.
-    """
-    x = np.asarray([float(v) for v in values if v is not None and math.isfinite(float(v))], dtype=float)
-    if x.size == 0:
-        return None
-    if x.size == 1 or np.all(x == x[0]):
-        return [float(x[0]), float(x[0])]
-    from scipy import stats
-
-    lo = hi = math.nan
-    for method in ("BCa", "percentile"):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            kw = {"confidence_level": level, "n_resamples": n_resamples, "method": method, "vectorized": True}
-            try:
-                res = stats.bootstrap((x,), statistic, rng=np.random.default_rng(seed), **kw)
-            except TypeError:  # scipy < 1.15: random_state instead of rng
-                res = stats.bootstrap((x,), statistic, random_state=np.random.default_rng(seed), **kw)
-        lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-        if math.isfinite(lo) and math.isfinite(hi):
-            break
-    m = float(statistic(x))
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        return [m, m]
-    return [min(lo, m), max(hi, m)]
 
 
 def _metric_values(rows: list[dict[str, Any]], metric: str) -> list[float]:
@@ -944,7 +800,7 @@ def run_evaluation(
     ops, op_kwargs = _check_operators(operators, operator_kwargs)
     units, groups = resolve_scenarios(scenarios, env_id)
     if backend == "ray":
-        _import_ray()
+        import_ray()
     _check_operator_construction(ops, op_kwargs, {u.env_id for u in units})
 
     seed, episodes = int(seed), int(episodes)
@@ -1002,7 +858,7 @@ def run_evaluation(
             total=len(jobs), initial=skipped, desc="evaluation", unit="episode", disable=not progress, smoothing=0.1
         )
 
-        def on_result(row: dict[str, Any]) -> None:
+        def on_result(_job: Job, row: dict[str, Any]) -> None:
             log.append(row)
             bar.update(1)
             bar.set_postfix_str(f"{row['operator']} / {row['scenario']} #{row['episode']}", refresh=False)
@@ -1010,10 +866,10 @@ def run_evaluation(
         try:
             if not todo:
                 failures = []
-            elif backend == "ray":
-                failures = _execute_ray(todo, workers, address, on_result)
             else:
-                failures = _execute_local(todo, workers, on_result)
+                failures = execute(
+                    run_job, todo, workers=workers, on_result=on_result, backend=backend, ray_address=address
+                )
         finally:
             bar.close()
             log.close()

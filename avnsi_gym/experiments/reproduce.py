@@ -25,11 +25,8 @@ and ``report.md`` (every number in it is computed here; the paper's statements a
 from __future__ import annotations
 
 import math
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -40,9 +37,10 @@ from tqdm import tqdm
 from avnsi_gym.config import load_config
 from avnsi_gym.control import ControllerConfig
 from avnsi_gym.experiments import plots
-from avnsi_gym.experiments.evaluate import bootstrap_ci
+from avnsi_gym.experiments.executor import default_workers, execute
 from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text
 from avnsi_gym.experiments.rollout import Trajectory, rollout, settling_time_s
+from avnsi_gym.experiments.stats import bootstrap_ci
 from avnsi_gym.operators import make_operator
 from avnsi_gym.operators.scripted import load_paper_profiles
 from avnsi_gym.robot import ur5
@@ -232,7 +230,7 @@ def _task2_summary(traj: Trajectory, lap_start_s: float) -> dict[str, Any]:
     }
 
 
-def _run_job(job: Job, progress: Any = None) -> dict[str, Any]:
+def _run_job(job: Job) -> dict[str, Any]:
     """Run one episode; return its summary (and the trajectory if ``job.keep``). Top level: picklable."""
     env_id, scenario = (TASK1_ID, TASK1_SCENARIO) if job.task == "task1" else (TASK2_ID, TASK2_SCENARIO)
     kwargs: dict[str, Any] = {"scenario": scenario, "sim_mode": job.sim_mode}
@@ -243,7 +241,7 @@ def _run_job(job: Job, progress: Any = None) -> dict[str, Any]:
     env = _EstimateLog(gym.make(env_id, **kwargs))
     try:
         operator = make_operator("none" if job.variant == "no_input" else "paper", env)
-        traj = rollout(env, operator, job.seed, max_steps=job.max_steps, progress=progress)
+        traj = rollout(env, operator, job.seed, max_steps=job.max_steps)
         base = env.unwrapped
         cfg, ccfg, cam = base.config, base.controller_config, base.true_camera
         meta = {
@@ -405,30 +403,19 @@ def _env_config_cls():
 
 
 def _execute(jobs: list[Job], workers: int, progress: bool) -> dict[tuple[str, str, int], dict[str, Any]]:
-    total = sum(j.max_steps for j in jobs)
     results: dict[tuple[str, str, int], dict[str, Any]] = {}
     desc = f"reproduce: {len(jobs)} episodes"
-    with tqdm(total=total, desc=desc, unit="tick", disable=not progress, smoothing=0.05) as bar:
-        if workers <= 1:
-            for job in jobs:
-                results[job.key] = _run_job(job, progress=bar)
-            return results
+    with tqdm(total=sum(j.max_steps for j in jobs), desc=desc, unit="tick", disable=not progress) as bar:
+
+        def on_result(job: Job, result: dict[str, Any]) -> None:
+            results[job.key] = result
+            bar.update(job.max_steps)
+
         order = sorted(jobs, key=lambda j: -j.max_steps)  # longest first: better balance
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(_run_job, job): job for job in order}
-            for fut in as_completed(futures):
-                res = fut.result()
-                results[futures[fut].key] = res
-                bar.update(futures[fut].max_steps)
+        failures = execute(_run_job, order, workers=workers, on_result=on_result)
+    if failures:
+        raise RuntimeError("; ".join(f"{job.task} {job.variant} camera {job.seed}: {msg}" for job, msg in failures))
     return results
-
-
-def _default_workers() -> int:
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        n = os.cpu_count() or 1
-    return max(1, n)
 
 
 def run_reproduce(
@@ -457,7 +444,7 @@ def run_reproduce(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     jobs, durations = _plan(cameras, sim_mode, quick)
-    workers = min(workers or _default_workers(), len(jobs))
+    workers = min(workers or default_workers(), len(jobs))
     runs = _execute(jobs, workers, progress)
     sim_s = time.perf_counter() - start
 
