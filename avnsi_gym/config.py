@@ -31,13 +31,13 @@ class ConfigError(ValueError):
 T = TypeVar("T")
 
 
-def field(default: Any, *, lo: float | None = None, hi: float | None = None, doc: str = "", length: int | None = None):
+def field(default: Any, *, lo: float | None = None, hi: float | None = None, length: int | None = None):
     """A dataclass field with an allowed range [lo, hi] (for numbers and each list entry)."""
     if isinstance(default, list):
         return dataclasses.field(
-            default_factory=lambda d=default: list(d), metadata={"lo": lo, "hi": hi, "doc": doc, "length": length}
+            default_factory=lambda d=default: list(d), metadata={"lo": lo, "hi": hi, "length": length}
         )
-    return dataclasses.field(default=default, metadata={"lo": lo, "hi": hi, "doc": doc, "length": length})
+    return dataclasses.field(default=default, metadata={"lo": lo, "hi": hi, "length": length})
 
 
 def _where(origin: str, key: str) -> str:
@@ -89,11 +89,11 @@ def _coerce(value: Any, tp: Any, origin: str, key: str, meta: Mapping[str, Any])
             return None
         return _coerce(value, args[0], origin, key, meta)
     if dataclasses.is_dataclass(tp):
-        return _build(tp, value, origin, prefix=f"{key}.")
+        return build_config(tp, value, origin, prefix=f"{key}.")
     raise TypeError(f"unsupported config field type {tp!r}")  # a programming error, not user input
 
 
-def _build(cls: type[T], data: Any, origin: str, prefix: str = "") -> T:
+def build_config(cls: type[T], data: Any, origin: str, prefix: str = "") -> T:
     if not isinstance(data, Mapping):
         raise ConfigError(f"{origin}: {prefix.rstrip('.') or 'top level'} must be a mapping, got {data!r}")
     hints = typing.get_type_hints(cls)
@@ -136,7 +136,7 @@ _Loader.add_implicit_resolver(
 )
 
 
-def _read_yaml(path: str | Path) -> Any:
+def read_yaml(path: str | Path) -> Any:
     path = Path(path)
     try:
         text = path.read_text()
@@ -208,7 +208,7 @@ def load_config(
         if not path.is_file():
             known = ", ".join(list_presets(kind))
             raise ConfigError(f"unknown {kind} config {s!r}: no file {path}; shipped presets: {known}")
-        data = _read_yaml(path)
+        data = read_yaml(path)
         origin = str(path)
     elif isinstance(source, Mapping):
         data = dict(source)
@@ -221,4 +221,4 @@ def load_config(
             raise ConfigError(f"{origin}: top level must be a mapping")
         data = merge(data, overrides)
         origin = f"{origin} (with overrides)"
-    return _build(cls, data, origin)
+    return build_config(cls, data, origin)

@@ -18,7 +18,6 @@ task term is scale-invariant, so K_p acts on pixels exactly as in the paper.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -94,8 +93,6 @@ class ControllerConfig:
         if self.n_k not in reg.VALID_N_K:
             raise ConfigError(f"key 'n_k' must be one of {reg.VALID_N_K}, got {self.n_k}")
 
-    def replace(self, **changes) -> ControllerConfig:
-        return dataclasses.replace(self, **changes)
 
 
 @dataclass
@@ -106,7 +103,6 @@ class ControlOutput:
     u_T: np.ndarray  #: task term (before saturation) [rad/s]
     u_N: np.ndarray  #: null-space term (before saturation) [rad/s]
     saturated: bool
-    saturation_scale: float
     sigma_min_J: float  #: [m/rad]
     damping: float  #: DLS damping used [m/rad]
     sigma_min_Js_hat: float  #: sigma_min of the estimated image Jacobian (normalised)
@@ -283,9 +279,9 @@ class AdaptiveVisionController:
             u_N = jt.N @ d * self._inv_c_d
         u = u_T + u_N
         if cfg.saturate:
-            u, sat, scale = saturate(u, cfg.max_joint_speed_rad_s)
+            u, sat, _ = saturate(u, cfg.max_joint_speed_rad_s)
         else:
-            sat, scale = False, 1.0
+            sat = False
         self._saturated_for_s = self._saturated_for_s + self.dt_s if sat else 0.0
         leak = J @ u_N
         out = ControlOutput(
@@ -293,7 +289,6 @@ class AdaptiveVisionController:
             u_T=u_T,
             u_N=u_N,
             saturated=sat,
-            saturation_scale=scale,
             sigma_min_J=jt.sigma_min,
             damping=jt.damping,
             sigma_min_Js_hat=sigma_js,

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym.config import ConfigError, _build, _read_yaml, field, list_presets, source_path
+from avnsi_gym.config import ConfigError, build_config, field, list_presets, read_yaml, source_path
 from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text
 from avnsi_gym.operators.policy import RESIDUAL_BASES
 
@@ -180,7 +180,7 @@ def _config_differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
 def load_train_config(path: str | Path) -> LoadedConfig:
     """Read and validate a training config; ConfigError names the file and the offending key."""
     p = train_config_path(path)
-    data = _read_yaml(p)
+    data = read_yaml(p)
     origin = str(p)
     if not isinstance(data, dict):
         raise ConfigError(f"{origin}: top level must be a mapping")
@@ -192,7 +192,7 @@ def load_train_config(path: str | Path) -> LoadedConfig:
         maps[k] = dict(v)
     rest = {k: v for k, v in data.items() if k not in _MAPPING_KEYS}
     try:
-        cfg = _build(TrainConfig, rest, origin)
+        cfg = build_config(TrainConfig, rest, origin)
     except ConfigError as exc:
         if "unknown key" in str(exc):
             allowed = sorted({f.name for f in dataclasses.fields(TrainConfig)} | set(_MAPPING_KEYS))
@@ -482,7 +482,7 @@ def run_training(
     run_config = out / "config.yaml"
     if resume:
         if run_config.is_file():
-            changed = _config_differences(_read_yaml(run_config), cfg.raw)
+            changed = _config_differences(read_yaml(run_config), cfg.raw)
             if changed:
                 raise ValueError(
                     f"--resume: {str(src)!r} differs from the run's {str(run_config)!r} in {', '.join(changed)}; "

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym.config import ConfigError, _build, _read_yaml, field, preset_path
+from avnsi_gym.config import ConfigError, build_config, field, preset_path, read_yaml
 from avnsi_gym.operators.base import register_operator
 
 
@@ -61,14 +61,14 @@ def intent_profile(t_s: float, segments: list[IntentSegment]) -> np.ndarray:
 
 def load_paper_profiles(source: str | None = None) -> dict[str, list[IntentSegment]]:
     path = preset_path("operators", "paper") if source is None else source
-    data = _read_yaml(path)
+    data = read_yaml(path)
     if not isinstance(data, dict) or set(data) - {"task1", "task2"}:
         raise ConfigError(f"{path}: top level must have only the keys 'task1' and 'task2'")
     out = {}
     for key, segs in data.items():
         if not isinstance(segs, list):
             raise ConfigError(f"{path}: key '{key}' must be a list of segments")
-        out[key] = [_build(IntentSegment, s, str(path), prefix=f"{key}[{i}].") for i, s in enumerate(segs)]
+        out[key] = [build_config(IntentSegment, s, str(path), prefix=f"{key}[{i}].") for i, s in enumerate(segs)]
     return out
 
 
