@@ -94,7 +94,6 @@ class ControllerConfig:
             raise ConfigError(f"key 'n_k' must be one of {reg.VALID_N_K}, got {self.n_k}")
 
 
-
 @dataclass
 class ControlOutput:
     """What one call of :meth:`AdaptiveVisionController.command` produced."""

@@ -11,6 +11,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from avnsi_gym.experiments.rollout import rollout
 from avnsi_gym.operators import make_operator
 
 INSET_PX = (240, 180)  # camera view inset (width, height) in the recorded video
@@ -116,26 +117,23 @@ def run_episode(
     try:
         op = make_operator(operator, env, **(operator_kwargs or {}))
         recorder = VideoRecorder(record, fps=env.unwrapped.metadata["render_fps"]) if record else None
-        obs, info = env.reset(seed=seed)
-        op.reset(seed)
-        trail = [info["x_px"]]
-        steps = 0
-        t_wall = time.perf_counter()
+        trail: list[np.ndarray] = []  # the feature's image path, drawn in the video's camera inset
         dt = env.unwrapped.dt_s
-        while True:
-            obs, reward, terminated, truncated, info = env.step(op.act(obs, info))
-            steps += 1
+        t_wall = 0.0  # wall clock at the reset, for real-time pacing
+
+        def on_step(step: int, info: dict[str, Any]) -> None:
+            nonlocal t_wall
+            if step == 0:
+                t_wall = time.perf_counter()
             trail.append(info["x_px"])
-            if recorder is not None:
+            if recorder is not None and step > 0:
                 recorder.add(compose_frame(env, trail))
             if render == "human":  # real time
-                lag = t_wall + steps * dt - time.perf_counter()
+                lag = t_wall + step * dt - time.perf_counter()
                 if lag > 0:
                     time.sleep(lag)
-            if terminated or truncated or getattr(op, "quit_requested", False):
-                break
-            if max_steps is not None and steps >= max_steps:
-                break
+
+        steps = rollout(env, op, seed, max_steps=max_steps, record=(), on_step=on_step).steps
         completed = True
         summary = env.unwrapped.episode_safety()
         return {
