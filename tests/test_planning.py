@@ -1,4 +1,4 @@
-"""The null-space planner (avnsi_gym/planning.py) and the ``planner`` operator."""
+"""The null-space planner (avnsi_gym/operators/planning.py), the arm's capsule model and the ``planner`` operator."""
 
 import gymnasium as gym
 import numpy as np
@@ -9,9 +9,7 @@ from avnsi_gym.config import ConfigError
 from avnsi_gym.experiments.evaluate import DEFAULT_ENV_ID, SPLIT_PREFIX, episode_seed, resolve_scenarios
 from avnsi_gym.operators import make_operator
 from avnsi_gym.operators.planning import (
-    CAPSULE_RADIUS_M,
     CapsuleTrack,
-    arm_capsules,
     capsule_clearance_m,
     plan_null_space_path,
     rotation_rpy,
@@ -20,6 +18,7 @@ from avnsi_gym.operators.planning import (
     wrap_rad,
 )
 from avnsi_gym.robot import ur5
+from avnsi_gym.robot.capsules import CAPSULE_RADIUS_M, arm_capsules
 from avnsi_gym.sim import BulletWorld
 
 Q_START = np.array([0.0, -1.2, 1.5, -1.9, -np.pi / 2, 0.0])

@@ -9,7 +9,7 @@ margin away from obstacles whose motion over the horizon is given (e.g. extrapol
 velocity), moving no joint faster than a speed limit. Margins are tried largest first; among the paths
 at the largest feasible margin it returns the one of least joint travel, ending near a goal posture.
 
-**Arm model.** Each moving link is two capsules that contain the URDF's cylinders
+**Arm model** (:mod:`avnsi_gym.robot.capsules`). Each moving link is two capsules that contain the URDF's cylinders
 (:data:`avnsi_gym.robot.ur5.LINK_HOUSING_M`, :data:`~avnsi_gym.robot.ur5.LINK_TUBE_RADIUS_M`): the joint housing
 (its axis segment, of the housing's length) and the tube between the link's joint origin and the next.
 A capsule contains its cylinder, so the model's clearance is never larger than PyBullet's (it is smaller
@@ -35,16 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from avnsi_gym.robot import ur5
-
-#: per arm capsule (12: housing then tube, shoulder .. wrist 3): the link index and the radius [m]
-CAPSULE_LINK = np.repeat(np.arange(ur5.N_JOINTS), 2)
-CAPSULE_RADIUS_M = np.array([[h[0], t] for h, t in zip(ur5.LINK_HOUSING_M, ur5.LINK_TUBE_RADIUS_M, strict=True)])
-CAPSULE_RADIUS_M = CAPSULE_RADIUS_M.reshape(-1)
-_HOUSING_HALF_M = np.array([h[1] / 2.0 for h in ur5.LINK_HOUSING_M])
-#: capsule pairs on links three or more apart (the env's self-collision rule)
-SELF_CAPSULE_PAIRS = np.array(
-    [(a, b) for a in range(12) for b in range(12) if CAPSULE_LINK[b] - CAPSULE_LINK[a] >= 3], dtype=int
-)
+from avnsi_gym.robot.capsules import CAPSULE_RADIUS_M, SELF_CAPSULE_PAIRS, arm_capsules
 
 
 def wrap_rad(x: np.ndarray) -> np.ndarray:
@@ -61,20 +52,6 @@ def rotation_rpy(rpy: Any) -> np.ndarray:
     ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
     rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
     return rz @ ry @ rx
-
-
-def arm_capsules(q: np.ndarray) -> np.ndarray:
-    """End points (N, 12, 2, 3) [m] of the arm's capsule axes for a batch of postures ``q`` (N, 6) (radii:
-    :data:`CAPSULE_RADIUS_M`). Link i's housing is centred on frame i-1's origin along its z axis (joint i's
-    axis); its tube runs from that origin to frame i's."""
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    fr = ur5.fk_dh_frames(q)
-    segs = []
-    for i in range(ur5.N_JOINTS):
-        o, z = fr[i][:, :3, 3], fr[i][:, :3, 2]
-        segs.append(np.stack([o - _HOUSING_HALF_M[i] * z, o + _HOUSING_HALF_M[i] * z], 1))
-        segs.append(np.stack([o, fr[i + 1][:, :3, 3]], 1))
-    return np.stack(segs, 1)
 
 
 def segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
@@ -218,6 +195,33 @@ def plan_null_space_path(
     """
     tic = time.perf_counter()
     q_now = np.asarray(q_now, dtype=float)
+    per, n_steps = _check_tracks(tracks, sample_s, step_s)
+    Q = self_motion_samples(r_m, q_now, n_directions, self_margin_m)
+    step_clear = _step_clearances(arm_capsules(Q), tracks, per, n_steps, cap_m=max(margins_m) + 0.05)
+    graph = _StepGraph.within_reach(Q, v_max_rad_s * step_s)
+    found = _search(graph, step_clear, margins_m, from_any_sample)
+    if found is None:
+        return None
+    margin, free, history = found
+    goal = q_now if q_goal is None else np.asarray(q_goal, dtype=float)
+    j = int(np.argmin(history[-1] + goal_weight * np.abs(wrap_rad(Q[:, :5] - goal[None, :5])).sum(1)))
+    path = graph.backtrack(j, free, history)
+    q_ref = [q_now.copy() if path[0] == 0 else Q[path[0]].copy()]
+    for i, k in zip(path, path[1:], strict=False):
+        dq = wrap_rad(Q[k] - Q[i])
+        dq[5] = 0.0
+        q_ref.append(q_ref[-1] + dq)
+    info = {
+        "samples": int(len(Q)),
+        "margin_m": float(margin),
+        "path_clearance_m": float(min(step_clear[p, k] for k, p in enumerate(path[:-1]))),
+        "plan_s": time.perf_counter() - tic,
+    }
+    return NullSpacePlan(t_now_s + step_s * np.arange(len(q_ref)), np.array(q_ref), float(margin), info)
+
+
+def _check_tracks(tracks: list[CapsuleTrack], sample_s: float, step_s: float) -> tuple[int, int]:
+    """Obstacle samples per planning step and the number of steps; ValueError on tracks that do not fit."""
     if not tracks:
         raise ValueError("plan_null_space_path needs at least one obstacle track")
     n_samples = tracks[0].a_m.shape[0]
@@ -229,68 +233,84 @@ def plan_null_space_path(
     n_steps = (n_samples - 1) // per
     if n_steps < 1:
         raise ValueError("the tracks are shorter than one planning step")
-    Q = self_motion_samples(r_m, q_now, n_directions, self_margin_m)
-    segs = arm_capsules(Q)
-    n = len(Q)
-    cap = max(margins_m) + 0.05  # clearances above every margin need not be exact
+    return per, n_steps
+
+
+def _step_clearances(segs: np.ndarray, tracks: list[CapsuleTrack], per: int, n_steps: int, cap_m: float) -> np.ndarray:
+    """(n, n_steps): each sample's least clearance to every track over each step, less the motion slack [m]
+    (clearances above ``cap_m`` need not be exact)."""
+    n, n_samples = len(segs), tracks[0].a_m.shape[0]
     C = np.full((n, n_samples), np.inf)
     chunk = max(1, 200_000 // max(n, 1))
     for tr in tracks:
         for s0 in range(0, n_samples, chunk):
             sl = slice(s0, min(n_samples, s0 + chunk))
-            clear = capsule_clearance_m(segs, tr.a_m[sl], tr.b_m[sl], tr.radius_m, cap_m=cap)
+            clear = capsule_clearance_m(segs, tr.a_m[sl], tr.b_m[sl], tr.radius_m, cap_m=cap_m)
             C[:, sl] = np.minimum(C[:, sl], clear)
     # between two samples an obstacle moves at most half its sample spacing closer to any point
     slack = max(0.5 * float(np.linalg.norm(np.diff(0.5 * (tr.a_m + tr.b_m), axis=0), axis=1).max()) for tr in tracks)
-    step_clear = np.stack([C[:, k * per : (k + 1) * per + 1].min(axis=1) for k in range(n_steps)], 1) - slack
-    # edges within one step's reach (both directions) and staying put, sorted by destination
-    tree = cKDTree(np.mod(Q[:, :5], ur5.TWO_PI), boxsize=ur5.TWO_PI)
-    pairs = tree.query_pairs(v_max_rad_s * step_s, p=np.inf, output_type="ndarray").reshape(-1, 2)
-    src = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(n)])
-    dst = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(n)])
-    order = np.argsort(dst, kind="stable")
-    src, dst = src[order], dst[order]
-    travel = np.abs(wrap_rad(Q[src, :5] - Q[dst, :5])).sum(1)
-    starts = np.flatnonzero(np.r_[True, dst[1:] != dst[:-1]])
-    heads = dst[starts]
+    return np.stack([C[:, k * per : (k + 1) * per + 1].min(axis=1) for k in range(n_steps)], 1) - slack
+
+
+@dataclass(frozen=True)
+class _StepGraph:
+    """Moves between manifold samples within one step's reach (both directions) and staying put, sorted by
+    destination, with their joint travel [rad]."""
+
+    src: np.ndarray
+    dst: np.ndarray
+    travel: np.ndarray
+    starts: np.ndarray  #: first edge of each destination
+    heads: np.ndarray  #: the destination of each run of edges
+
+    @classmethod
+    def within_reach(cls, Q: np.ndarray, reach_rad: float) -> _StepGraph:
+        n = len(Q)
+        tree = cKDTree(np.mod(Q[:, :5], ur5.TWO_PI), boxsize=ur5.TWO_PI)
+        pairs = tree.query_pairs(reach_rad, p=np.inf, output_type="ndarray").reshape(-1, 2)
+        src = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(n)])
+        dst = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(n)])
+        order = np.argsort(dst, kind="stable")
+        src, dst = src[order], dst[order]
+        travel = np.abs(wrap_rad(Q[src, :5] - Q[dst, :5])).sum(1)
+        starts = np.flatnonzero(np.r_[True, dst[1:] != dst[:-1]])
+        return cls(src, dst, travel, starts, dst[starts])
+
+    def relax(self, cost: np.ndarray, free_k: np.ndarray) -> np.ndarray:
+        """Least travel to each sample after one more step in which ``free_k`` samples are free."""
+        cand = np.where(free_k[self.src], cost[self.src] + self.travel, np.inf)
+        new = np.full(len(cost), np.inf)
+        new[self.heads] = np.minimum.reduceat(cand, self.starts)
+        new[~free_k] = np.inf
+        return new
+
+    def backtrack(self, j: int, free: np.ndarray, history: list[np.ndarray]) -> list[int]:
+        """The samples of the cheapest path ending at ``j``: back through the steps, the cheapest predecessor
+        free in step k-1."""
+        path = [j]
+        for k in range(len(history) - 1, 0, -1):
+            lo, hi = np.searchsorted(self.dst, j), np.searchsorted(self.dst, j, side="right")
+            cands = self.src[lo:hi]
+            j = int(cands[np.argmin(np.where(free[cands, k - 1], history[k - 1][cands] + self.travel[lo:hi], np.inf))])
+            path.append(j)
+        path.reverse()
+        return path
+
+
+def _search(
+    graph: _StepGraph, step_clear: np.ndarray, margins_m: tuple[float, ...], from_any_sample: bool
+) -> tuple[float, np.ndarray, list[np.ndarray]] | None:
+    """The largest margin with a path through every step: (margin, free samples per step, cost per step)."""
+    n, n_steps = step_clear.shape
     for margin in margins_m:
         free = step_clear >= margin
-        cost = np.full(n, np.inf)
-        cost[0] = 0.0
-        if from_any_sample:
-            cost[:] = 0.0
+        cost = np.zeros(n) if from_any_sample else np.r_[0.0, np.full(n - 1, np.inf)]
         history = [cost]
         for k in range(n_steps):
-            cand = np.where(free[src, k], cost[src] + travel, np.inf)
-            new = np.full(n, np.inf)
-            new[heads] = np.minimum.reduceat(cand, starts)
-            new[~free[:, k]] = np.inf
-            cost = new
+            cost = graph.relax(cost, free[:, k])
             history.append(cost)
             if not np.isfinite(cost).any():
                 break
         if np.isfinite(cost).any():
-            break
-    else:
-        return None
-    goal = q_now if q_goal is None else np.asarray(q_goal, dtype=float)
-    j = int(np.argmin(cost + goal_weight * np.abs(wrap_rad(Q[:, :5] - goal[None, :5])).sum(1)))
-    path = [j]
-    for k in range(n_steps, 0, -1):  # back through the steps: the cheapest predecessor free in step k-1
-        lo, hi = np.searchsorted(dst, j), np.searchsorted(dst, j, side="right")
-        cands = src[lo:hi]
-        j = int(cands[np.argmin(np.where(free[cands, k - 1], history[k - 1][cands] + travel[lo:hi], np.inf))])
-        path.append(j)
-    path.reverse()
-    q_ref = [q_now.copy() if path[0] == 0 else Q[path[0]].copy()]
-    for i, k in zip(path, path[1:], strict=False):
-        dq = wrap_rad(Q[k] - Q[i])
-        dq[5] = 0.0
-        q_ref.append(q_ref[-1] + dq)
-    info = {
-        "samples": int(n),
-        "margin_m": float(margin),
-        "path_clearance_m": float(min(step_clear[p, k] for k, p in enumerate(path[:-1]))),
-        "plan_s": time.perf_counter() - tic,
-    }
-    return NullSpacePlan(t_now_s + step_s * np.arange(len(q_ref)), np.array(q_ref), float(margin), info)
+            return margin, free, history
+    return None
