@@ -198,40 +198,58 @@ def load_train_config(path: str | Path) -> LoadedConfig:
             allowed = sorted({f.name for f in dataclasses.fields(TrainConfig)} | set(_MAPPING_KEYS))
             raise ConfigError(f"{str(exc).split('; allowed keys')[0]}; allowed keys: {', '.join(allowed)}") from None
         raise
-    # hyperparams: keyword arguments of the algorithm's constructor
-    sig = inspect.signature(_algo_class(cfg.algo).__init__).parameters
-    banned = {
-        "self",
-        "policy",
-        "env",
-        "seed",
-        "policy_kwargs",
-        "tensorboard_log",
-        "verbose",
-        "device",
-        "_init_setup_model",
-    }
-    allowed = sorted(k for k in sig if k not in banned)
-    for k in maps["hyperparams"]:
+    _check_hyperparams(origin, cfg.algo, maps["hyperparams"])
+    _check_policy_kwargs(origin, maps["policy_kwargs"])
+    _check_env_kwargs(origin, maps["env_kwargs"])
+    _check_env_ids(origin, cfg)
+    return LoadedConfig(cfg, maps["hyperparams"], maps["policy_kwargs"], maps["env_kwargs"], data, origin)
+
+
+#: constructor arguments of an SB3 algorithm that the config may not set (the trainer sets them)
+_ALGO_ARGS_SET_BY_TRAINER = (
+    "self",
+    "policy",
+    "env",
+    "seed",
+    "policy_kwargs",
+    "tensorboard_log",
+    "verbose",
+    "device",
+    "_init_setup_model",
+)
+
+
+def _check_hyperparams(origin: str, algo: str, hyperparams: dict[str, Any]) -> None:
+    """hyperparams: keyword arguments of the algorithm's constructor."""
+    sig = inspect.signature(_algo_class(algo).__init__).parameters
+    allowed = sorted(k for k in sig if k not in _ALGO_ARGS_SET_BY_TRAINER)
+    for k in hyperparams:
         if k not in allowed:
-            raise ConfigError(
-                f"{origin}: unknown key 'hyperparams.{k}' for {cfg.algo}; allowed keys: {', '.join(allowed)}"
-            )
-    for k, v in maps["policy_kwargs"].items():
+            raise ConfigError(f"{origin}: unknown key 'hyperparams.{k}' for {algo}; allowed keys: {', '.join(allowed)}")
+
+
+def _check_policy_kwargs(origin: str, policy_kwargs: dict[str, Any]) -> None:
+    for k, v in policy_kwargs.items():
         if k not in POLICY_KWARGS:
             raise ConfigError(f"{origin}: unknown key 'policy_kwargs.{k}'; allowed keys: {', '.join(POLICY_KWARGS)}")
         if k == "activation_fn" and v not in ACTIVATIONS:
             raise ConfigError(f"{origin}: key 'policy_kwargs.activation_fn' must be one of {', '.join(ACTIVATIONS)}")
+
+
+def _check_env_kwargs(origin: str, env_kwargs: dict[str, Any]) -> None:
     from avnsi_gym.envs.null_space_env import NullSpaceEnv
 
     env_sig = set(inspect.signature(NullSpaceEnv.__init__).parameters) - {"self"}
-    for k in maps["env_kwargs"]:
+    for k in env_kwargs:
         if k in _RESERVED_ENV_KWARGS:
             raise ConfigError(f"{origin}: key 'env_kwargs.{k}' is set by the config's scenarios / max_episode_steps")
         if k not in env_sig:
             allowed_env = ", ".join(sorted(env_sig - set(_RESERVED_ENV_KWARGS)))
             raise ConfigError(f"{origin}: unknown key 'env_kwargs.{k}'; allowed keys: {allowed_env}")
-    # build one env per distinct scenario entry now, so a bad scenario / env kwarg fails before training
+
+
+def _check_env_ids(origin: str, cfg: TrainConfig) -> None:
+    """Every scenario entry's env ID is registered (before training starts)."""
     import gymnasium as gym
 
     import avnsi_gym  # noqa: F401 - registers the env IDs
@@ -241,7 +259,6 @@ def load_train_config(path: str | Path) -> LoadedConfig:
             gym.spec(entry.env_id or cfg.env_id)
         except Exception:
             raise ConfigError(f"{origin}: scenarios[{i}]: unknown env_id {entry.env_id or cfg.env_id!r}") from None
-    return LoadedConfig(cfg, maps["hyperparams"], maps["policy_kwargs"], maps["env_kwargs"], data, origin)
 
 
 # -- envs -----------------------------------------------------------------------------------------------------------
@@ -464,14 +481,65 @@ def run_training(
     ``resume``); ``training.json`` records the total used.
     """
     t0 = time.perf_counter()
-    cfg = load_train_config(config_path)
-    if total_timesteps is not None:
-        if isinstance(total_timesteps, bool) or not isinstance(total_timesteps, int) or total_timesteps < 1:
-            raise ValueError(f"total_timesteps must be a positive integer, got {total_timesteps!r}")
-        cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, total_timesteps=total_timesteps))
+    cfg = _with_total_timesteps(load_train_config(config_path), total_timesteps)
     tc = cfg.train
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    found = _check_run_folder(cfg, out, resume)
+
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    torch.set_num_threads(tc.torch_threads)
+    start_steps = found[2] if resume else 0
+    set_random_seed(tc.seed + start_steps)
+    tb = str(out / "tb") if _has_tensorboard() else None
+    model, venv, eval_env = _build_model(cfg, out, found if resume else None, tb)
+    before = int(model.num_timesteps)
+    curve = _resumed_curve(out, before) if resume else []
+    ckpt, cbs = _callbacks(cfg, out, eval_env, progress, tc.total_timesteps, curve)
+    t_learn = time.perf_counter()
+    if tc.total_timesteps > before:
+        model.learn(tc.total_timesteps - before, callback=cbs, reset_num_timesteps=not resume, tb_log_name=tc.algo)
+    learn_s = time.perf_counter() - t_learn
+    ckpt.model = model  # the final state is a checkpoint too (what --resume continues from)
+    ckpt.num_timesteps = model.num_timesteps
+    ckpt.save_now()
+    has_vn = _save_agent(model, tc, out)
+    write_learning_curve(out, curve)
+    venv.close()
+    if eval_env is not None:
+        eval_env.close()
+    prev = json.loads((out / "training.json").read_text()) if resume and (out / "training.json").is_file() else {}
+    summary = {
+        "num_timesteps": int(model.num_timesteps),
+        "total_timesteps": tc.total_timesteps,
+        "start_timesteps": before,
+        "seed": tc.seed,
+        "algo": tc.algo,
+        "learn_wall_time_s": learn_s,
+        "wall_time_s": time.perf_counter() - t0,
+        "total_learn_wall_time_s": learn_s + float(prev.get("total_learn_wall_time_s", 0.0)),
+        "steps_per_s": (model.num_timesteps - before) / learn_s if learn_s > 0 else None,
+        "model": str(out / "model.zip"),
+        "vecnormalize": str(out / "vecnormalize.pkl") if has_vn else None,
+        "tensorboard": tb,
+    }
+    atomic_write_json(out / "training.json", summary)
+    return summary
+
+
+def _with_total_timesteps(cfg: LoadedConfig, total_timesteps: int | None) -> LoadedConfig:
+    if total_timesteps is None:
+        return cfg
+    if isinstance(total_timesteps, bool) or not isinstance(total_timesteps, int) or total_timesteps < 1:
+        raise ValueError(f"total_timesteps must be a positive integer, got {total_timesteps!r}")
+    return dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, total_timesteps=total_timesteps))
+
+
+def _check_run_folder(cfg: LoadedConfig, out: Path, resume: bool) -> tuple[Path, Path | None, int] | None:
+    """The latest checkpoint in ``out``, after checking that the run may start (or resume) there; writes the run's
+    ``config.yaml`` before training starts (kept if the run is killed)."""
     ckpt_dir = out / "checkpoints"
     found = latest_checkpoint(ckpt_dir)
     if resume and found is None:
@@ -488,36 +556,39 @@ def run_training(
                     f"--resume: {str(src)!r} differs from the run's {str(run_config)!r} in {', '.join(changed)}; "
                     f"a resumed run may change only {', '.join(RESUME_MAY_CHANGE)} (start a new run in another --out)"
                 )
-        if found[2] >= tc.total_timesteps:
+        if found[2] >= cfg.train.total_timesteps:
             raise ValueError(
-                f"--resume: {str(out)!r} already holds {found[2]} steps, total_timesteps = {tc.total_timesteps}; "
-                "raise total_timesteps (in the config, or --total-timesteps) to train further"
+                f"--resume: {str(out)!r} already holds {found[2]} steps, total_timesteps = "
+                f"{cfg.train.total_timesteps}; raise total_timesteps (in the config, or --total-timesteps) to train "
+                "further"
             )
-    if src.resolve() != run_config.resolve():  # what this run trains with, before it starts (kept if it is killed)
+    if src.resolve() != run_config.resolve():
         atomic_write_text(run_config, src.read_text())
+    return found
 
-    import torch
+
+def _has_tensorboard() -> bool:
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _build_model(cfg: LoadedConfig, out: Path, checkpoint: tuple[Path, Path | None, int] | None, tb: str | None):
+    """The model (new, or loaded from ``checkpoint``), its training VecEnv and the evaluation VecEnv (or None)."""
     from stable_baselines3.common.logger import configure as configure_logger
-    from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
-    torch.set_num_threads(tc.torch_threads)
-    start_steps = found[2] if resume else 0
-    set_random_seed(tc.seed + start_steps)
+    tc = cfg.train
+    start_steps = checkpoint[2] if checkpoint else 0
     venv = _make_vec(cfg, tc.scenarios, tc.n_envs, tc.max_episode_steps, tc.seed + start_steps)
     eval_env = None
     if tc.eval.scenarios and tc.eval.eval_freq > 0:
         eval_env = _make_vec(cfg, tc.eval.scenarios, len(tc.eval.scenarios), tc.eval.max_episode_steps, 10**6 + tc.seed)
     algo = _algo_class(tc.algo)
-    tb = None
-    try:
-        import tensorboard  # noqa: F401
-
-        tb = str(out / "tb")
-    except ImportError:
-        pass
-    if resume:
-        model_path, vn_path, _ = found
+    if checkpoint is not None:
+        model_path, vn_path, _ = checkpoint
         if tc.normalize:
             if vn_path is None:
                 raise ValueError(f"--resume: checkpoint {str(model_path)!r} has no VecNormalize statistics beside it")
@@ -545,23 +616,23 @@ def run_training(
         model.set_logger(configure_logger(str(out / "sb3_log"), ["csv"]))
     if eval_env is not None and tc.normalize:
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False, clip_obs=tc.clip_obs)
-    before = int(model.num_timesteps)
-    curve: list = []
+    return model, venv, eval_env
+
+
+def _resumed_curve(out: Path, before: int) -> list[tuple[int, float, int]]:
+    """The learning curve of the run so far (its rows up to the checkpoint's step ``before``)."""
+    curve: list[tuple[int, float, int]] = []
     old_curve = out / "learning_curve.csv"
-    if resume and old_curve.is_file():
+    if old_curve.is_file():
         for line in old_curve.read_text().splitlines()[1:]:
             t, r, n = line.split(",")
             if int(t) <= before:
                 curve.append((int(t), float(r), int(n)))
-    ckpt, cbs = _callbacks(cfg, out, eval_env, progress, tc.total_timesteps, curve)
-    remaining = tc.total_timesteps - before
-    t_learn = time.perf_counter()
-    if remaining > 0:
-        model.learn(remaining, callback=cbs, reset_num_timesteps=not resume, tb_log_name=tc.algo)
-    learn_s = time.perf_counter() - t_learn
-    ckpt.model = model  # the final state is a checkpoint too (what --resume continues from)
-    ckpt.num_timesteps = model.num_timesteps
-    ckpt.save_now()
+    return curve
+
+
+def _save_agent(model: Any, tc: TrainConfig, out: Path) -> bool:
+    """``model.zip``, ``vecnormalize.pkl`` (if any) and ``agent.json``; whether VecNormalize statistics exist."""
     atomic_save_model(model, out / "model.zip")
     vn = model.get_vec_normalize_env()
     if vn is not None:
@@ -575,29 +646,7 @@ def run_training(
         "env_id": tc.env_id,
     }
     atomic_write_json(out / "agent.json", agent)
-    write_learning_curve(out, curve)
-    venv.close()
-    if eval_env is not None:
-        eval_env.close()
-    prev = {}
-    if resume and (out / "training.json").is_file():
-        prev = json.loads((out / "training.json").read_text())
-    summary = {
-        "num_timesteps": int(model.num_timesteps),
-        "total_timesteps": tc.total_timesteps,
-        "start_timesteps": before,
-        "seed": tc.seed,
-        "algo": tc.algo,
-        "learn_wall_time_s": learn_s,
-        "wall_time_s": time.perf_counter() - t0,
-        "total_learn_wall_time_s": learn_s + float(prev.get("total_learn_wall_time_s", 0.0)),
-        "steps_per_s": (model.num_timesteps - before) / learn_s if learn_s > 0 else None,
-        "model": str(out / "model.zip"),
-        "vecnormalize": str(out / "vecnormalize.pkl") if vn is not None else None,
-        "tensorboard": tb,
-    }
-    atomic_write_json(out / "training.json", summary)
-    return summary
+    return vn is not None
 
 
 __all__ = ["run_training", "load_train_config", "train_config_path", "latest_checkpoint", "TrainConfig"]
