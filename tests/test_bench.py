@@ -101,7 +101,7 @@ def test_without_panda_gym_its_figures_are_none_with_a_note(monkeypatch):
     assert "panda_gym is not importable" in bench.format_table(res)
 
 
-def test_bench_cli_json_has_the_issue_keys():
+def test_bench_cli_json_has_every_reported_figure():
     import subprocess
     import sys
 

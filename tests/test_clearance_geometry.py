@@ -1,4 +1,4 @@
-"""The reported clearance against an independent pure-numpy geometry (issue 3: "within 1 mm").
+"""The reported clearance against an independent pure-numpy geometry (within 1 mm).
 
 The robot's collision shapes are read from the URDF the world loads (cylinders: joint housings and
 tubes), placed with the DH frames of :func:`avnsi_gym.robot.ur5.fk_dh_frames`. For a convex obstacle O and a
@@ -31,7 +31,7 @@ from avnsi_gym.robot import ur5
 from avnsi_gym.sim import BulletWorld
 from tests.helpers import Q_START, random_camera
 
-TOL_M = 1e-3  # issue 3: the reported clearance matches the geometry within 1 mm
+TOL_M = 1e-3  # the reported clearance matches the geometry within 1 mm
 # with exact (implicit) cylinders, round obstacles match to rounding; a box's own 1 mm collision margin rounds its edges
 TOL_BY_SHAPE_M = {"sphere": 1e-5, "capsule_parallel": 1e-5, "capsule_crossing": 1e-5, "box": TOL_M}
 FOREARM = 2  # link index 0..5 (shoulder .. wrist 3)

@@ -1,4 +1,4 @@
-"""Reliability, issue 10 item 1: whatever is passed as an action, the env either takes a normal step whose
+"""Reliability of actions: whatever is passed as an action, the env either takes a normal step whose
 observation, reward and info are finite everywhere, or raises a ValueError that says what was wrong.
 Never a NaN, and a rejected action leaves the env untouched."""
 

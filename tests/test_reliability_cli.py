@@ -1,4 +1,4 @@
-"""Reliability, issue 10 item 2 (CLI): every command (``demo``, ``run``, ``reproduce``, ``bench``) given bad
+"""Reliability of the CLI: every command (``demo``, ``run``, ``reproduce``, ``bench``) given bad
 arguments exits non-zero with a one-line message on stderr; a traceback only with ``--debug``.
 
 The commands run as ``python -m avnsi_gym.cli ...`` subprocesses, four at a time (module fixture), so the

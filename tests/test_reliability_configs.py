@@ -1,4 +1,4 @@
-"""Reliability, issue 10 item 2 (configs): malformed YAML, unknown keys, wrong types and out-of-range values
+"""Reliability of configs: malformed YAML, unknown keys, wrong types and out-of-range values
 in every config the env and the operators read raise ``ConfigError`` naming the file (when there is one),
 the key and what was allowed; reset options and env keywords fail as clearly."""
 

@@ -1,4 +1,4 @@
-"""Reliability, issue 10 item 6: determinism. The same seed gives bitwise-identical trajectories in kinematic
+"""Reliability: determinism. The same seed gives bitwise-identical trajectories in kinematic
 mode (in one process, with other envs interleaved, after earlier episodes, whatever the global RNGs do, and across
 two processes); in dynamic mode they agree within 1e-9."""
 

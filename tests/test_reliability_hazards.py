@@ -1,4 +1,4 @@
-"""Reliability, issue 10 item 3: hazards of the control law (DESIGN.md section 2).
+"""Reliability: hazards of the control law (docs/architecture.md, "Controller hazards").
 
 An unreachable target, the upright singular start, a joint at its limit, a depth estimate of 5 % of the
 truth or of the wrong sign, a marker out of view, persistent saturation and task gains at the edge of their

@@ -1,4 +1,4 @@
-"""Reliability, issue 10 item 7: results are written atomically (temporary file beside the target, then rename).
+"""Reliability of output files: results are written atomically (temporary file beside the target, then rename).
 If writing fails midway the old file is intact and no temporary file remains; a reader never sees half a file."""
 
 from __future__ import annotations

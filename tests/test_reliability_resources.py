@@ -1,4 +1,4 @@
-"""Reliability, issue 10 item 5: resources. Make/reset/close cycles leak no file descriptors, PyBullet
+"""Reliability: resources. Make/reset/close cycles leak no file descriptors, PyBullet
 connections or memory; close() twice is safe; reset() keeps the env's PyBullet client; the env survives pickle
 and deepcopy; it runs in SB3's SubprocVecEnv and gymnasium's AsyncVectorEnv.
 

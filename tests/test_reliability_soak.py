@@ -1,4 +1,4 @@
-"""Reliability, issue 10 item 4: soak. Random env IDs, scenarios, sim modes, operators and seeds, resetting at
+"""Reliability: soak. Random env IDs, scenarios, sim modes, operators and seeds, resetting at
 episode ends: no exception, no NaN, the observation in its space, estimates bounded, |u| within the limit, and the
 process's resident memory (VmRSS) not growing.
 

@@ -123,7 +123,7 @@ def _paper_task1_errors(ticks, sensor=None):
 
 
 def test_paper_input_grazing_views_keep_the_face_offset_correction_right():
-    """Issue #8 regression: the paper's null-space input turns the plate to grazing views (facing cosine
+    """Regression: the paper's null-space input turns the plate to grazing views (facing cosine
     ~0.1-0.2 near t = 7.5 s). There IPPE's best pose was often the mirror image, and the correction from
     the printed centre to r (2 mm behind it) went the wrong way: 3.8 px errors. The plate's orientation from
     the kinematics now picks the pose; undecidable frames would be dropped, not measured wrong."""

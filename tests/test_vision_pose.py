@@ -1,4 +1,4 @@
-"""The marker pose behind the face-offset correction: the grazing-view two-fold ambiguity (issue #8's
+"""The marker pose behind the face-offset correction: the grazing-view two-fold ambiguity (which gave
 > 1.5 px errors under the paper's null-space input) and its resolution with the flange's known orientation."""
 
 import numpy as np

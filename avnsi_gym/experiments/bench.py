@@ -1,4 +1,4 @@
-"""Speed figures of the env, each beside a baseline measured in the same run (DESIGN.md section 5).
+"""Speed figures of the env, each beside a baseline measured in the same run.
 
 ``run_bench(repeats, budget)`` measures, per repeat, and reports the median with min and max:
 

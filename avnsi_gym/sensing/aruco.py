@@ -4,7 +4,7 @@ Pixel convention (OpenCV): pixel ``(col i, row j)`` has its centre at ``(u, v) =
 convention as :meth:`avnsi_gym.sensing.camera.PinholeCamera.project` and as :mod:`avnsi_gym.sensing.render`.
 The marker centre is the intersection of the diagonals of the four refined outer corners: under a
 perspective projection that is exactly the image of the marker's physical centre (a projective map
-preserves incidence), whereas the mean of the corners is biased by the perspective (DESIGN §5).
+preserves incidence), whereas the mean of the corners is biased by the perspective (about 0.2 px here).
 """
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ class Detection:
 class MarkerDetector:
     """``cv2.aruco.ArucoDetector`` on the 4x4 dictionary with sub-pixel corner refinement.
 
-    ``refine``: ``"contour"`` (default; the most accurate on rendered images, DESIGN §5), ``"subpix"``,
+    ``refine``: ``"contour"`` (default; the most accurate on rendered images: about 0.05 px median), ``"subpix"``,
     ``"apriltag"`` or ``"none"``. ``min_distance_to_border_px`` is the detector's ``minDistanceToBorder``.
     """
 
