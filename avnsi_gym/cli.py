@@ -6,13 +6,17 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 
 def _check_out(path: str | None, flag: str = "--out", is_file: bool = False) -> None:
-    """Fail before any work if ``path`` (a folder, or a file with ``is_file``) cannot be written."""
+    """Fail before any work if ``path`` (a folder, or a file with ``is_file``) cannot be written: empty, the wrong
+    kind, or under a folder where nothing can be created (probed with a temporary folder, removed at once)."""
     if path is None:
         return
+    if not str(path).strip():
+        raise ValueError(f"{flag} is empty; give a {'file' if is_file else 'folder'} path (e.g. {flag} out)")
     p = Path(path)
     if is_file and p.is_dir():
         raise ValueError(f"{flag} {path!r} is a folder; give a file path")
@@ -23,8 +27,18 @@ def _check_out(path: str | None, flag: str = "--out", is_file: bool = False) -> 
         anc = anc.parent
     if not anc.is_dir():
         raise ValueError(f"{flag} {path!r}: {str(anc)!r} is a file, not a folder")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        raise ValueError(f"{flag} {path!r}: {str(anc)!r} is not writable")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".avnsi-gym-probe-", dir=anc))
+    except OSError as exc:
+        raise ValueError(f"{flag} {path!r}: cannot write in {str(anc)!r} ({exc.strerror})") from None
+
+
+#: what an interrupted command has kept, and how to go on
+_INTERRUPTED = {
+    "evaluate": "the finished episodes are in {out}/episodes.csv; rerun the same command to resume",
+    "train": "the last checkpoint is in {out}/checkpoints; rerun with --resume to continue",
+    "run": "nothing was written (a --record video is only kept for a finished episode)",
+}
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -299,6 +313,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except KeyboardInterrupt:  # Ctrl-C: one line on what was kept, no traceback
+        if args.debug:
+            raise
+        kept = _INTERRUPTED.get(args.command, "outputs written before the interrupt are complete; the rest is not")
+        out = getattr(args, "out", None) or (f"train_out/{Path(args.config).stem}" if args.command == "train" else "")
+        print(f"avnsi-gym {args.command}: interrupted; {kept.format(out=out)}", file=sys.stderr)
+        return 130
     except Exception as exc:  # every failure is one line; --debug shows the traceback
         if args.debug:
             raise

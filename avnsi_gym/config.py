@@ -13,6 +13,7 @@ import math
 import numbers
 import os
 import re
+import reprlib
 import typing
 from collections.abc import Mapping
 from pathlib import Path
@@ -40,6 +41,24 @@ def field(default: Any, *, lo: float | None = None, hi: float | None = None, len
     return dataclasses.field(default=default, metadata={"lo": lo, "hi": hi, "length": length})
 
 
+#: the longest value an error message echoes [characters]
+MAX_ECHO_CHARS = 200
+#: a YAML document may expand (aliases counted at every use) to at most this many values
+MAX_YAML_VALUES = 100_000
+#: and nest at most this deep
+MAX_YAML_DEPTH = 64
+_ECHO = reprlib.Repr()
+_ECHO.maxlevel, _ECHO.maxlist, _ECHO.maxtuple, _ECHO.maxdict = 3, 8, 8, 8
+_ECHO.maxstring = _ECHO.maxother = _ECHO.maxlong = MAX_ECHO_CHARS // 2
+
+
+def echo(value: Any) -> str:
+    """``repr(value)`` for an error message: nesting, lists and strings abbreviated, at most
+    :data:`MAX_ECHO_CHARS` characters (a huge or alias-expanded YAML value is never printed in full)."""
+    text = _ECHO.repr(value)
+    return text if len(text) <= MAX_ECHO_CHARS else text[: MAX_ECHO_CHARS - 3] + "..."
+
+
 def _where(origin: str, key: str) -> str:
     return f"{origin}: key '{key}'"
 
@@ -47,15 +66,15 @@ def _where(origin: str, key: str) -> str:
 def _check_number(value: Any, origin: str, key: str, meta: Mapping[str, Any], integer: bool = False) -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         kind = "an integer" if integer else "a number"
-        raise ConfigError(f"{_where(origin, key)} must be {kind}, got {value!r} ({type(value).__name__})")
+        raise ConfigError(f"{_where(origin, key)} must be {kind}, got {echo(value)} ({type(value).__name__})")
     if integer and not float(value).is_integer():
-        raise ConfigError(f"{_where(origin, key)} must be an integer, got {value!r}")
+        raise ConfigError(f"{_where(origin, key)} must be an integer, got {echo(value)}")
     if not math.isfinite(float(value)):
-        raise ConfigError(f"{_where(origin, key)} must be finite, got {value!r}")
+        raise ConfigError(f"{_where(origin, key)} must be finite, got {echo(value)}")
     lo, hi = meta.get("lo"), meta.get("hi")
     if (lo is not None and value < lo) or (hi is not None and value > hi):
         rng = f"[{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
-        raise ConfigError(f"{_where(origin, key)} = {value!r} is out of range; allowed {rng}")
+        raise ConfigError(f"{_where(origin, key)} = {echo(value)} is out of range; allowed {rng}")
     return int(value) if integer else float(value)
 
 
@@ -67,18 +86,18 @@ def _coerce(value: Any, tp: Any, origin: str, key: str, meta: Mapping[str, Any])
         return _check_number(value, origin, key, meta, integer=True)
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{_where(origin, key)} must be true or false, got {value!r}")
+            raise ConfigError(f"{_where(origin, key)} must be true or false, got {echo(value)}")
         return value
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{_where(origin, key)} must be a string, got {value!r}")
+            raise ConfigError(f"{_where(origin, key)} must be a string, got {echo(value)}")
         return value
     if org is list:
         (inner,) = typing.get_args(tp)
         if isinstance(value, np.ndarray):
             value = value.tolist()
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{_where(origin, key)} must be a list, got {value!r}")
+            raise ConfigError(f"{_where(origin, key)} must be a list, got {echo(value)}")
         n = meta.get("length")
         if n is not None and len(value) != n:
             raise ConfigError(f"{_where(origin, key)} must have {n} entries, got {len(value)}")
@@ -95,7 +114,7 @@ def _coerce(value: Any, tp: Any, origin: str, key: str, meta: Mapping[str, Any])
 
 def build_config(cls: type[T], data: Any, origin: str, prefix: str = "") -> T:
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{origin}: {prefix.rstrip('.') or 'top level'} must be a mapping, got {data!r}")
+        raise ConfigError(f"{origin}: {prefix.rstrip('.') or 'top level'} must be a mapping, got {echo(data)}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
@@ -115,7 +134,49 @@ def build_config(cls: type[T], data: Any, origin: str, prefix: str = "") -> T:
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate keys and reads ``1e3`` as a number (YAML 1.2), not the string '1e3'."""
+    """SafeLoader that rejects duplicate keys, documents that expand (through aliases) to more than
+    :data:`MAX_YAML_VALUES` values or nest deeper than :data:`MAX_YAML_DEPTH`, and reads ``1e3`` as a number
+    (YAML 1.2), not the string '1e3'."""
+
+    def compose_document(self):
+        node = super().compose_document()
+        _check_expanded_size(node)
+        return node
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
+
+
+def _check_expanded_size(root: yaml.Node) -> None:
+    """Count the values a document stands for, every use of an alias in full (iteratively: no recursion)."""
+    size: dict[int, int] = {}  # id(node) -> values it expands to, once known
+    open_: set[int] = set()
+    stack: list[tuple[yaml.Node, int, bool]] = [(root, 1, False)]
+    while stack:
+        node, depth, children_done = stack.pop()
+        if depth > MAX_YAML_DEPTH:
+            raise yaml.YAMLError(f"the document nests more than {MAX_YAML_DEPTH} levels deep")
+        key = id(node)
+        if children_done:
+            open_.discard(key)
+            size[key] = 1 + sum(size[id(c)] for c in _children(node))
+            if size[key] > MAX_YAML_VALUES:
+                raise yaml.YAMLError(
+                    f"the document expands to more than {MAX_YAML_VALUES} values (aliases counted at every use)"
+                )
+            continue
+        if key in size:
+            continue
+        if key in open_:
+            raise yaml.YAMLError("an alias refers to a value that contains it (a recursive structure)")
+        open_.add(key)
+        stack.append((node, depth, True))
+        stack.extend((c, depth + 1, False) for c in _children(node) if id(c) not in size)
 
 
 def _mapping_without_duplicates(loader, node, deep=False):
@@ -124,7 +185,7 @@ def _mapping_without_duplicates(loader, node, deep=False):
         key = loader.construct_object(key_node, deep=True)
         if key in seen:
             raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r} (first on line {seen[key] + 1})", key_node.start_mark
+                None, None, f"duplicate key {echo(key)} (first on line {seen[key] + 1})", key_node.start_mark
             )
         seen[key] = key_node.start_mark.line
     return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
@@ -139,11 +200,17 @@ _Loader.add_implicit_resolver(
 def read_yaml(path: str | Path) -> Any:
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte {exc.start}: {exc.object[exc.start : exc.start + 1]!r})"
+        ) from None
     try:
         data = yaml.load(text, Loader=_Loader)
+    except RecursionError:
+        raise ConfigError(f"{path}: malformed YAML: nested too deeply (more than {MAX_YAML_DEPTH} levels)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -213,9 +280,9 @@ def load_config(
     elif isinstance(source, Mapping):
         data = dict(source)
     else:
-        raise ConfigError(f"{kind} config must be a preset name, a YAML path or a mapping, got {source!r}")
+        raise ConfigError(f"{kind} config must be a preset name, a YAML path or a mapping, got {echo(source)}")
     if overrides is not None and not isinstance(overrides, Mapping):
-        raise ConfigError(f"{origin}: overrides must be a mapping of config keys, got {overrides!r}")
+        raise ConfigError(f"{origin}: overrides must be a mapping of config keys, got {echo(overrides)}")
     if overrides:
         if not isinstance(data, Mapping):
             raise ConfigError(f"{origin}: top level must be a mapping")

@@ -53,3 +53,39 @@ def test_atomic_writes_make_ordinary_readable_files(tmp_path):
     mode = stat.S_IMODE(os.stat(path).st_mode)
     assert mode & stat.S_IRGRP and mode & stat.S_IROTH  # not mkstemp's 0600
     assert json.loads(path.read_text()) == {"a": None, "b": [1, 2]}  # NaN is written as null, valid JSON
+
+
+def test_empty_or_unwritable_out_is_refused_before_any_work(tmp_path):
+    for out, words in (("", "--out is empty"), ("/proc/avnsi-gym-x", "cannot write in '/proc'")):
+        proc = subprocess.run(
+            [sys.executable, "-m", "avnsi_gym.cli", "evaluate", "--out", out, "--episodes", "1"],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+        )
+        assert proc.returncode == 2 and words in proc.stderr, proc.stderr
+    assert list(tmp_path.iterdir()) == []  # nothing written into the current folder
+
+
+def test_ctrl_c_says_in_one_line_what_was_kept_and_how_to_resume(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "ev"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "avnsi_gym.cli", "evaluate", "--operators", "none", "--scenarios", "clutter"]
+        + ["--episodes", "50", "--out", str(out), "--no-progress"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not (out / "episodes.csv").exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    lines = [ln for ln in err.strip().splitlines() if "pybullet build time" not in ln]
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and len(lines) == 1, err
+    assert "interrupted" in lines[0] and "episodes.csv" in lines[0] and "resume" in lines[0]

@@ -143,3 +143,27 @@ def test_unknown_algo_and_mismatched_algo(trained, env):
         make_operator("policy", env, path=trained["path"], algo="DQN")
     with pytest.raises(ValueError, match="ppo.zip"):
         make_operator("policy", env, path=trained["path"], algo="SAC")  # a PPO file is not a SAC model
+
+
+@pytest.mark.parametrize("attack", ["negative_variance", "nan_mean", "zero_clip"])
+def test_vecnormalize_with_impossible_statistics_names_the_file(trained, env, tmp_path, attack):
+    """A pickle that loads but holds a negative variance (or a NaN mean, a clip of 0) would turn every
+    observation into NaN; it is refused when the operator is built, naming the file."""
+    import pickle
+
+    with open(trained["vecnormalize"], "rb") as fh:
+        vn = pickle.load(fh)
+    if attack == "negative_variance":
+        vn.obs_rms.var = vn.obs_rms.var.copy()
+        vn.obs_rms.var[0] = -1.0
+    elif attack == "nan_mean":
+        vn.obs_rms.mean = vn.obs_rms.mean.copy()
+        vn.obs_rms.mean[3] = float("nan")
+    else:
+        vn.clip_obs = 0.0
+    vn.venv, vn.class_attributes, vn.returns = None, {}, None  # what VecNormalize.__getstate__ drops again
+    bad = tmp_path / "tampered.pkl"
+    with open(bad, "wb") as fh:
+        pickle.dump(vn, fh)
+    with pytest.raises(ValueError, match=r"tampered\.pkl.*corrupt"):
+        make_operator("policy", env, path=trained["path"], vecnormalize_path=bad)

@@ -325,6 +325,54 @@ def test_duplicate_key_in_yaml_is_an_error_not_silently_dropped(tmp_path):
     assert str(path) in str(info.value) and "K_p" in str(info.value)
 
 
+def _alias_bomb(levels: int = 9) -> str:
+    """A few hundred bytes that expand to 9**9 values: each anchor lists the previous one nine times."""
+    parts = ["&c0 [" + ", ".join(["lol"] * 9) + "]"]
+    parts += [f"&c{i} [" + ", ".join([f"*c{i - 1}"] * 9) + "]" for i in range(1, levels)]
+    return "name: bomb\ndescription: [" + ", ".join(parts) + "]\n"
+
+
+HOSTILE_YAML = {
+    "alias_bomb": (_alias_bomb(), "expands to more than"),
+    "deep_list": ("name: deep\ndescription: " + "[" * 100 + "]" * 100 + "\n", "levels"),
+    "deeper_than_the_parser": ("name: deep\ndescription: " + "[" * 2000 + "]" * 2000 + "\n", "nested too deeply"),
+    "recursive_alias": ("name: r\ndescription: &a [*a]\n", ""),
+}
+
+
+@pytest.mark.parametrize("name", sorted(HOSTILE_YAML))
+def test_hostile_yaml_is_refused_at_once_naming_the_file(tmp_path, name):
+    import time
+
+    text, words = HOSTILE_YAML[name]
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    assert len(text.encode()) < 10_000
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError) as info:
+        NullSpaceEnv(scenario=str(path)).close()
+    assert time.perf_counter() - t0 < 5.0  # well under a second here; a hang would take minutes
+    msg = str(info.value)
+    assert str(path) in msg and words in msg and len(msg) < 1000, msg
+
+
+def test_non_utf8_yaml_names_the_file_and_the_byte(tmp_path):
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes("name: caf\xe9\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match=r"not UTF-8 text \(byte 9") as info:
+        NullSpaceEnv(scenario=str(path)).close()
+    assert str(path) in str(info.value)
+
+
+def test_an_oversized_value_is_echoed_abbreviated(tmp_path):
+    path = tmp_path / "huge.yaml"
+    path.write_text("name: huge\ndescription: [" + "x" * 1_000_000 + "]\n")
+    with pytest.raises(ConfigError) as info:
+        NullSpaceEnv(scenario=str(path)).close()
+    msg = str(info.value)
+    assert "description" in msg and str(path) in msg and len(msg) < 1000, msg[:300]
+
+
 def test_scientific_notation_in_yaml_is_a_number(tmp_path):
     """PyYAML (YAML 1.1) reads ``1e3`` as the string '1e3'; a config loader must read it as 1000.0."""
     path = tmp_path / "sci.yaml"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -58,7 +59,9 @@ def import_ray() -> Any:
 
 
 def _exit_with_parent(parent_pid: int, period_s: float = 0.5) -> None:
-    """Pool-worker initializer: leave when the parent process is gone (killed), instead of idling forever."""
+    """Pool-worker initializer: leave when the parent process is gone (killed), instead of idling forever; leave
+    Ctrl-C to the parent (which stops the pool and says what was kept), instead of a traceback per worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:
         while True:

@@ -31,6 +31,7 @@ stable-baselines3 (and torch) are imported when the operator is built, not when
 from __future__ import annotations
 
 import json
+import math
 import pickle
 from pathlib import Path
 from typing import Any
@@ -136,6 +137,26 @@ class ObsNormalizer:
         except Exception as exc:  # unpickling can raise almost anything on a corrupt file
             raise ValueError(f"cannot load VecNormalize statistics from {str(p)!r}: {exc}") from exc
         self.path = p
+        self._check_statistics()
+
+    def _check_statistics(self) -> None:
+        """Finite means, finite non-negative variances, a positive clip: anything else would turn observations into
+        NaN (and the policy's error would not name the file)."""
+        pairs = self.stats.items() if isinstance(self.stats, dict) else [("", self.stats)]
+        for key, (mean, var) in pairs:
+            where = f" (key {key!r})" if key else ""
+            if not np.all(np.isfinite(mean)) or not np.all(np.isfinite(var)) or np.any(var < 0):
+                raise ValueError(
+                    f"VecNormalize statistics {str(self.path)!r}{where} are corrupt: means and variances must be "
+                    f"finite and variances non-negative (min variance {float(np.min(var)):g})"
+                )
+        if not (
+            math.isfinite(self.clip_obs) and self.clip_obs > 0 and math.isfinite(self.epsilon) and self.epsilon >= 0
+        ):
+            raise ValueError(
+                f"VecNormalize statistics {str(self.path)!r} are corrupt: clip_obs = {self.clip_obs}, "
+                f"epsilon = {self.epsilon}"
+            )
 
     def _one(self, x: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
         if np.shape(mean) != np.shape(x):
