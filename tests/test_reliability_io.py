@@ -1,4 +1,4 @@
-"""Reliability, issue 10 item 7: results are written atomically (temporary file beside the target, then rename).
+"""Reliability: results are written atomically (temporary file beside the target, then rename).
 If writing fails midway the old file is intact and no temporary file remains; a reader never sees half a file."""
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def test_write_callback_raising_midway_keeps_the_old_file(target):
         raise Boom("disk on fire")
 
     with pytest.raises(Boom):
-        aio._atomic(target, half_then_fail)
+        aio.atomic_write(target, half_then_fail)
     assert target.read_text() == OLD
     assert listing(target.parent) == ["results.json"]
 
@@ -60,7 +60,7 @@ def test_base_exceptions_midway_also_clean_up(target, exc):
         raise exc()
 
     with pytest.raises(exc):
-        aio._atomic(target, fail)
+        aio.atomic_write(target, fail)
     assert target.read_text() == OLD
     assert listing(target.parent) == ["results.json"]
 
@@ -102,7 +102,7 @@ def test_failed_first_write_creates_nothing(tmp_path):
         raise Boom()
 
     with pytest.raises(Boom):
-        aio._atomic(path, fail)
+        aio.atomic_write(path, fail)
     assert not path.exists() and listing(path.parent) == []
 
 
@@ -199,7 +199,7 @@ def test_killed_writer_leaves_the_old_file_intact(target):
             fh.flush()
             print("writing", flush=True)
             time.sleep(60)
-        io._atomic({str(target)!r}, slow)
+        io.atomic_write({str(target)!r}, slow)
         """
     )
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)

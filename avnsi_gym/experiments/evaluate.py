@@ -331,9 +331,9 @@ def _fmt(v: Any) -> str:
         return repr(float(v))
     if isinstance(v, str):
         return v
-    from avnsi_gym.experiments.io import _jsonable
+    from avnsi_gym.experiments.io import jsonable
 
-    return json.dumps(_jsonable(v), sort_keys=True)
+    return json.dumps(jsonable(v), sort_keys=True)
 
 
 def _parse(s: str) -> Any:

@@ -1,56 +1,115 @@
-"""Atomic result writing: write to a temporary file beside the target, then rename."""
+"""Atomic result writing, the one place for it: every result file is written to a temporary file beside its
+target, fsync'd, then renamed over the target (``os.replace``), so a reader sees the old file or the new one,
+never half of one, and a failed or killed writer leaves no temporary file behind.
+
+* :func:`atomic_write` (``write(fh)`` into a binary file), :func:`atomic_write_text`, :func:`atomic_write_json`,
+  :func:`atomic_savefig`: one-shot writers.
+* :func:`atomic_path`: a context manager yielding the temporary path, for writers that want a file name
+  (stable-baselines3's ``save``, imageio).
+* :class:`TempBeside`: the temporary file itself, for writers that fill it over many calls (the video recorder).
+"""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
-def _atomic(path: Path, write) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; results are ordinary files
+def fsync_dir(path: str | Path) -> None:
+    """fsync a folder (a new or renamed entry survives a crash); a no-op where folders cannot be opened."""
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+class TempBeside:
+    """A hidden temporary file in the folder of ``target`` (mode as the umask gives ordinary files) that becomes
+    ``target`` on :meth:`commit` or disappears on :meth:`discard`. ``suffix`` ends its name (a format's extension
+    where the writer picks the format by name)."""
+
+    def __init__(self, target: str | Path, suffix: str = ".tmp"):
+        self.target = Path(target)
+        self.target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.target.name}.", suffix=suffix, dir=self.target.parent)
+        os.close(fd)
+        self.path = Path(tmp)
+        try:
+            os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; results are ordinary files
+        except BaseException:
+            self.discard()
+            raise
+
+    def commit(self) -> Path:
+        """fsync the temporary file and rename it over the target; returns the target."""
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(self.path, self.target)
+        fsync_dir(self.target.parent)
+        return self.target
+
+    def discard(self) -> None:
+        """Remove the temporary file (the target is untouched)."""
+        self.path.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on a normal exit it replaces ``path``, on any exception it is removed."""
+    tmp = TempBeside(path, suffix)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        yield tmp.path
+        tmp.commit()
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        tmp.discard()
         raise
-    return path
 
 
-def atomic_write_text(path: Path, text: str) -> Path:
-    return _atomic(path, lambda fh: fh.write(text.encode()))
+def atomic_write(path: str | Path, write: Callable[[BinaryIO], Any]) -> Path:
+    """Replace ``path`` atomically with what ``write(fh)`` writes into a binary file; returns ``path``."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        write(fh)
+    return Path(path)
 
 
-def _jsonable(obj: Any) -> Any:
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Replace ``path`` atomically with ``text`` (UTF-8)."""
+    return atomic_write(path, lambda fh: fh.write(text.encode()))
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` with numpy arrays and scalars as lists and numbers, dict keys as strings, NaN and inf as None."""
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if hasattr(obj, "tolist"):
-        return _jsonable(obj.tolist())
+        return jsonable(obj.tolist())
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
 
 
-def atomic_write_json(path: Path, data: Any) -> Path:
-    return atomic_write_text(path, json.dumps(_jsonable(data), indent=2, sort_keys=True) + "\n")
+def atomic_write_json(path: str | Path, data: Any) -> Path:
+    """Replace ``path`` atomically with ``data`` as strict JSON (sorted keys, indented, see :func:`jsonable`)."""
+    return atomic_write_text(path, json.dumps(jsonable(data), indent=2, sort_keys=True) + "\n")
 
 
-def atomic_savefig(fig, path: Path, **kwargs) -> Path:
+def atomic_savefig(fig: Any, path: str | Path, **kwargs: Any) -> Path:
+    """Replace ``path`` atomically with ``fig.savefig`` in the format its suffix names (default png)."""
     fmt = Path(path).suffix.lstrip(".") or "png"
-    return _atomic(path, lambda fh: fig.savefig(fh, format=fmt, **kwargs))
+    return atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, **kwargs))

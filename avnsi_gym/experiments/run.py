@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -11,6 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from avnsi_gym.experiments.io import TempBeside
 from avnsi_gym.operators import make_operator
 
 INSET_PX = (240, 180)  # camera view inset (width, height) in the recorded video
@@ -48,20 +47,16 @@ class VideoRecorder:
         self.path = Path(path)
         if self.path.suffix.lower() not in (".mp4", ".gif"):
             raise ValueError(f"--record needs a .mp4 or .gif path, got {self.path}")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=self.path.suffix, dir=self.path.parent)
-        os.close(fd)
-        os.chmod(tmp, 0o644)
-        self._tmp = Path(tmp)
+        self._temp = TempBeside(self.path, suffix=self.path.suffix)  # imageio picks the format by the suffix
         kwargs = {"fps": fps}
         if self.path.suffix.lower() == ".mp4":
             kwargs.update(codec="libx264", macro_block_size=1, quality=6)
         else:
             kwargs = {"duration": 1.0 / fps, "loop": 0}
         try:
-            self._writer = imageio.get_writer(self._tmp, **kwargs)
+            self._writer = imageio.get_writer(self._temp.path, **kwargs)
         except Exception as exc:  # missing ffmpeg backend and the like
-            self._tmp.unlink(missing_ok=True)
+            self._temp.discard()
             raise ValueError(f"cannot write video {self.path}: {exc} (pip install imageio-ffmpeg for .mp4)") from None
         self.frames = 0
 
@@ -70,11 +65,12 @@ class VideoRecorder:
         self.frames += 1
 
     def close(self, keep: bool = True) -> None:
-        self._writer.close()
-        if keep and self.frames:
-            os.replace(self._tmp, self.path)
-        else:
-            self._tmp.unlink(missing_ok=True)
+        try:
+            self._writer.close()
+            if keep and self.frames:
+                self._temp.commit()
+        finally:
+            self._temp.discard()  # nothing left to remove after a commit
 
 
 def compose_frame(env: Any, x_trail_px: list[np.ndarray]) -> np.ndarray:

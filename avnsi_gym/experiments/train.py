@@ -32,7 +32,6 @@ import dataclasses
 import glob
 import inspect
 import json
-import os
 import re
 import time
 from dataclasses import dataclass
@@ -42,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from avnsi_gym.config import ConfigError, _build, _read_yaml, field, list_presets, source_path
-from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text
+from avnsi_gym.experiments.io import atomic_path, atomic_write_json, atomic_write_text
 from avnsi_gym.operators.policy import RESIDUAL_BASES
 
 ALGOS = ("PPO", "SAC")
@@ -292,34 +291,18 @@ def _make_vec(cfg: LoadedConfig, entries: list[ScenarioEntry], n: int, max_steps
 # -- atomic saving --------------------------------------------------------------------------------------------------
 
 
-def _tmp_beside(path: Path) -> Path:
-    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
-
-
 def atomic_save_model(model, path: Path) -> Path:
     """``model.save`` to a temporary file in the same folder, then ``os.replace`` (path must end in .zip)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _tmp_beside(path)
-    try:
-        model.save(str(tmp))  # suffix ".tmp": SB3 does not append ".zip"
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    with atomic_path(path) as tmp:  # suffix ".tmp": SB3 does not append ".zip"
+        model.save(str(tmp))
+    return Path(path)
 
 
 def atomic_save_vecnormalize(vn, path: Path) -> Path:
-    path = Path(path)
-    tmp = _tmp_beside(path)
-    try:
+    """``VecNormalize.save`` to a temporary file in the same folder, then ``os.replace``."""
+    with atomic_path(path) as tmp:
         vn.save(str(tmp))
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    return Path(path)
 
 
 def latest_checkpoint(ckpt_dir: Path) -> tuple[Path, Path | None, int] | None:
