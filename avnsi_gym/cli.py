@@ -47,29 +47,16 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_kv(items: list[str] | None) -> dict:
-    """``KEY=VALUE`` pairs; values are parsed as JSON where they can be (numbers, lists, true/false)."""
-    out = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ValueError(f"--operator-arg needs KEY=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        try:
-            out[k] = json.loads(v)
-        except json.JSONDecodeError:
-            out[k] = v
-    return out
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
     from avnsi_gym.experiments.run import format_summary, run_episode
+    from avnsi_gym.operators.base import parse_operator_args
 
     _check_out(args.record, "--record", is_file=True)
     result = run_episode(
         args.env,
         scenario=args.scenario,
         operator=args.operator,
-        operator_kwargs=_parse_kv(args.operator_arg),
+        operator_kwargs=parse_operator_args(args.operator_arg, [args.operator]).get(args.operator, {}),
         sim_mode=args.sim_mode,
         seed=args.seed,
         render=args.render,
@@ -157,9 +144,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if args.max_steps is not None and args.max_steps < 1:
         raise ValueError(f"--max-steps must be a positive number of ticks, got {args.max_steps}")
     _check_out(args.out)
+    operators = args.operators or ["none", "repulsive"]
     r = run_evaluation(
         args.env,
-        args.operators or ["none", "repulsive"],
+        operators,
         args.scenarios or ["split:heldout"],
         episodes=args.episodes,
         seed=args.seed,
@@ -169,7 +157,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         backend=args.backend,
         address=args.address,
         progress=not args.no_progress,
-        operator_kwargs=parse_operator_args(args.operator_arg),
+        operator_kwargs=parse_operator_args(args.operator_arg, operators),
         max_steps=args.max_steps,
     )
     stream = sys.stderr if args.json else sys.stdout
@@ -259,7 +247,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", default="evaluation_out", help="output folder; a rerun resumes there")
     ev.add_argument("--backend", default="local", choices=["local", "ray"])
     ev.add_argument("--address", default=None, help="existing Ray cluster (backend ray), e.g. auto or ray://head:10001")
-    ev.add_argument("--operator-arg", action="append", metavar="OPERATOR.KEY=VALUE", help="operator keyword")
+    ev.add_argument(
+        "--operator-arg",
+        action="append",
+        metavar="[OPERATOR.]KEY=VALUE",
+        help="operator keyword, value parsed as JSON (repeatable; OPERATOR. may be left out with one operator)",
+    )
     ev.add_argument("--max-steps", type=int, default=None, help="cut every episode after this many ticks")
     ev.add_argument("--json", action="store_true", help='print {"rows": [...]} as one JSON object (last line)')
     ev.add_argument("--no-progress", action="store_true")
@@ -283,7 +276,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--env", default="avnsi_gym/NullSpaceReach-v0", help="env ID")
     r.add_argument("--scenario", default="empty", help="shipped scenario name or a scenario YAML path")
     r.add_argument("--operator", default="none", help="operator name (see avnsi_gym.operators.operator_names())")
-    r.add_argument("--operator-arg", action="append", metavar="KEY=VALUE", help="operator keyword (repeatable)")
+    r.add_argument(
+        "--operator-arg",
+        action="append",
+        metavar="[OPERATOR.]KEY=VALUE",
+        help="operator keyword, value parsed as JSON (repeatable)",
+    )
     r.add_argument("--sim-mode", default="kinematic", choices=["kinematic", "dynamic"])
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--max-steps", type=int, default=None, help="stop after this many ticks")

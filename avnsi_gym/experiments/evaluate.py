@@ -68,6 +68,7 @@ from avnsi_gym.config import looks_like_path
 from avnsi_gym.experiments.executor import BACKENDS, MissingDependencyError, execute, import_ray, one_line
 from avnsi_gym.experiments.io import atomic_savefig, atomic_write_json, atomic_write_text
 from avnsi_gym.experiments.stats import CI_LEVEL, CI_RESAMPLES, bootstrap_ci
+from avnsi_gym.operators.base import parse_operator_args
 
 DEFAULT_ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 TRACK_ENV_ID = "avnsi_gym/NullSpaceTrack-v0"
@@ -267,22 +268,6 @@ def _check_operator_construction(operators: list[str], kwargs: dict[str, dict], 
                     op.close()
         finally:
             env.close()
-
-
-def parse_operator_args(items: Iterable[str] | None) -> dict[str, dict]:
-    """``OPERATOR.KEY=VALUE`` strings (values parsed as JSON where they can be) -> ``operator_kwargs``."""
-    out: dict[str, dict] = {}
-    for item in items or []:
-        head, sep, value = item.partition("=")
-        op, dot, key = head.partition(".")
-        if not sep or not dot or not op or not key:
-            raise ValueError(f"--operator-arg needs OPERATOR.KEY=VALUE, got {item!r}")
-        try:
-            parsed = json.loads(value)
-        except json.JSONDecodeError:
-            parsed = value
-        out.setdefault(op, {})[key] = parsed
-    return out
 
 
 # -- one episode (in a worker) ------------------------------------------------------------------------------------

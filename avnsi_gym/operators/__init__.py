@@ -4,6 +4,6 @@
 # keyboard, planner, policy, repulsive (the policy module imports stable-baselines3 only when a policy operator is
 # built)
 from avnsi_gym.operators import grab_link, gui_sliders, human_model, keyboard, planner, policy, repulsive, scripted  # noqa: F401
-from avnsi_gym.operators.base import Operator, make_operator, operator_names, register_operator
+from avnsi_gym.operators.base import Operator, make_operator, operator_names, parse_operator_args, register_operator
 
-__all__ = ["Operator", "make_operator", "operator_names", "register_operator"]
+__all__ = ["Operator", "make_operator", "operator_names", "parse_operator_args", "register_operator"]

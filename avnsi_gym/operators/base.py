@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
+import json
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -48,3 +49,36 @@ def make_operator(name: str, env: Any, **kwargs) -> Operator:
             takes = f"it takes: {', '.join(accepted)}" if accepted else "it takes no arguments"
             raise ValueError(f"operator {name!r} has no argument(s) {', '.join(unknown)}; {takes}")
     return factory(env, **kwargs)
+
+
+def parse_operator_args(items: Iterable[str] | None, operators: Sequence[str] | None = None) -> dict[str, dict]:
+    """``--operator-arg`` strings -> ``{operator: {keyword: value}}``, for ``avnsi-gym run`` and ``evaluate``.
+
+    An item is ``OPERATOR.KEY=VALUE`` or ``KEY=VALUE``; the value is parsed as JSON where it can be (numbers,
+    lists, objects, true/false), else kept as the string; a repeated key keeps the last value. ``KEY=VALUE``
+    belongs to the one operator of ``operators`` (``run``'s operator, an evaluation of one operator); with
+    several operators, or none given, the item must name its operator. With ``operators`` given, ``OPERATOR``
+    must be one of them. ValueError on a malformed item.
+    """
+    known = list(dict.fromkeys(operators)) if operators is not None else None
+    out: dict[str, dict] = {}
+    for item in items or []:
+        head, sep, value = item.partition("=")
+        op, dot, key = head.partition(".") if "." in head else ("", "", head)
+        if not sep or not key or (dot and not op):
+            raise ValueError(f"--operator-arg needs KEY=VALUE or OPERATOR.KEY=VALUE, got {item!r}")
+        if not dot:
+            if known is None or len(known) != 1:
+                among = f" (operators: {', '.join(known)})" if known else ""
+                raise ValueError(f"--operator-arg {item!r} must name its operator, OPERATOR.KEY=VALUE{among}")
+            op = known[0]
+        elif known is not None and op not in known:
+            raise ValueError(
+                f"--operator-arg {item!r} names operator {op!r}, which is not run; operators: {', '.join(known)}"
+            )
+        try:
+            parsed = json.loads(value)
+        except json.JSONDecodeError:
+            parsed = value
+        out.setdefault(op, {})[key] = parsed
+    return out
