@@ -1,0 +1,105 @@
+"""Batch evaluation: operators x scenarios x episodes, resumable, with bootstrap confidence intervals.
+
+``run_evaluation(env_id, operators, scenarios, episodes, seed, ...)`` runs every episode of the grid and
+writes into ``out_dir``:
+
+* ``episodes.csv``: one row per episode: ``operator, scenario, split, episode, seed, env`` and every key
+  of the env's episode safety summary (``info["episode_safety"]``). Each row is appended, flushed and
+  fsync'd as its episode finishes; when the grid is complete the file is rewritten atomically in a
+  canonical order (operator, scenario, split, episode), so its content does not depend on the number of
+  workers, the backend or on interruptions.
+* ``summary.csv``, ``summary.md``: per operator x scenario (and per scenario group, pooled): episodes,
+  collision rate (fraction of episodes with ``collision_count > 0``), means of min clearance, time below
+  the safety margin, SSM violation time, task error RMS, intent effort and joint travel, each with a
+  bootstrap 95 % CI (BCa, percentile where BCa is undefined; a constant sample gives ``[c, c]``).
+* ``collision_rate.png``, ``min_clearance.png``, ``task_error.png``; ``evaluation.json`` (the run's
+  arguments, checked on resume). All of these are replaced atomically.
+
+**Scenarios.** An entry of ``scenarios`` is a shipped scenario name (run with its own default split),
+``split:train`` / ``split:heldout`` (every *randomised* shipped scenario -- one with ``clutter``, a
+``sweep`` or a start-pose range -- run with that ``scenario_split``; fixed scenarios such as
+``paper_task1_coworker`` have no held-out variant and are not part of a split group: name them
+directly), or a path to a scenario YAML file (its text in the ``scenario`` column; it runs with its own
+default split; a changed file is refused on resume). Fixed scenarios get ``split = "fixed"``. A group
+also gets a summary row ``scenario = "split:heldout"`` pooling its scenarios' episodes.
+
+**Env per scenario.** A scenario whose ``tasks`` list names only ``circle`` runs in
+``avnsi_gym/NullSpaceTrack-v0``; every other scenario in ``env_id``.
+
+**Seeds.** Episode ``i`` of scenario ``s`` is reset with the seed drawn from
+``numpy.random.SeedSequence([seed, zlib.crc32(s), i])`` (``s`` the ``scenario`` column's text), and the
+operator with the same seed: every operator meets the same layouts and cameras, and the same ``seed``
+gives the same table.
+
+**Resume.** A rerun with the same ``out_dir`` skips the episodes already in ``episodes.csv`` (key:
+operator, scenario, split, episode, seed) and never duplicates a row; a partial last line (a process
+killed mid-write) is dropped. ``env_id``, ``seed``, ``sim_mode``, ``max_steps``, the keyword arguments
+of an operator already run and the content of a scenario file already run must be the same as in
+``evaluation.json`` (else ``ValueError``); operators, scenarios and episodes may be added (the summary
+covers exactly the grid of the current call; fewer episodes summarise the first ones). Two evaluations
+cannot write into one folder at once (lock file ``.evaluation.lock``).
+
+**Backends.** ``local``: ``workers`` processes (``spawn`` context; ``workers=1`` runs in this
+process). ``ray`` (``pip install "avnsi-gym[ray]"``): one Ray task per episode, on the cluster at
+``address`` (``ray.init(address=...)``; avnsi-gym must be installed on its nodes) or on a local Ray
+instance with ``workers`` CPUs; an already initialised Ray connection is used as it is. The rows are
+the same as with ``local``.
+
+The parts: ``grid`` (scenario entries, operator checks, the ``Unit`` / ``Job`` types, ``episode_seed``),
+``episode`` (``run_job``: one episode), ``log`` (``EpisodeLog``: ``episodes.csv``, resume, the folder lock;
+``read_episodes``), ``arguments`` (``evaluation.json``), ``summary`` (typed ``SummaryRow``, ``summary.csv``,
+``summary.md``), ``figures``, and ``runner`` (``run_evaluation``, which puts them together).
+"""
+
+from avnsi_gym.experiments.evaluate.arguments import FORMAT_VERSION
+from avnsi_gym.experiments.evaluate.episode import run_job
+from avnsi_gym.experiments.evaluate.files import DEFAULT_OUT_DIR, FILES, LOCK_FILE
+from avnsi_gym.experiments.evaluate.grid import (
+    DEFAULT_ENV_ID,
+    FIXED_SPLIT,
+    INTERACTIVE_OPERATORS,
+    SIM_MODES,
+    SPLIT_PREFIX,
+    TRACK_ENV_ID,
+    Job,
+    Unit,
+    episode_seed,
+    parse_operator_args,
+    resolve_scenarios,
+)
+from avnsi_gym.experiments.evaluate.log import KEY_COLUMNS, META_COLUMNS, EpisodeLog, read_episodes
+from avnsi_gym.experiments.evaluate.runner import run_evaluation
+from avnsi_gym.experiments.evaluate.summary import METRICS, MetricSummary, SummaryRow, format_table
+from avnsi_gym.experiments.executor import BACKENDS, MissingDependencyError
+from avnsi_gym.experiments.stats import bootstrap_ci
+
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_ENV_ID",
+    "DEFAULT_OUT_DIR",
+    "FILES",
+    "FIXED_SPLIT",
+    "FORMAT_VERSION",
+    "INTERACTIVE_OPERATORS",
+    "KEY_COLUMNS",
+    "LOCK_FILE",
+    "METRICS",
+    "META_COLUMNS",
+    "SIM_MODES",
+    "SPLIT_PREFIX",
+    "TRACK_ENV_ID",
+    "EpisodeLog",
+    "Job",
+    "MetricSummary",
+    "MissingDependencyError",
+    "SummaryRow",
+    "Unit",
+    "bootstrap_ci",
+    "episode_seed",
+    "format_table",
+    "parse_operator_args",
+    "read_episodes",
+    "resolve_scenarios",
+    "run_evaluation",
+    "run_job",
+]

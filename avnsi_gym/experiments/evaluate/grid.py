@@ -1,0 +1,265 @@
+"""The evaluation grid: scenario entries resolved to units (scenario x split), operator checks, the episode jobs
+and their seeds."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import zlib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from avnsi_gym.config import looks_like_path
+from avnsi_gym.experiments.executor import one_line
+from avnsi_gym.operators.base import parse_operator_args
+
+DEFAULT_ENV_ID = "avnsi_gym/NullSpaceReach-v0"
+TRACK_ENV_ID = "avnsi_gym/NullSpaceTrack-v0"
+SIM_MODES = ("kinematic", "dynamic")
+SPLIT_PREFIX = "split:"
+FIXED_SPLIT = "fixed"
+#: operators that need a person at a terminal or a GUI: not for batch runs
+INTERACTIVE_OPERATORS = ("keyboard", "gui_sliders")
+
+#: a unit's key: (scenario label, split)
+UnitKey = tuple[str, str]
+#: scenario group (``split:S``) -> the keys of its units
+Groups = dict[str, list[UnitKey]]
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One scenario at one split: a ``scenario`` x ``split`` cell of the table."""
+
+    label: str  #: the ``scenario`` column: a shipped name or the YAML path as given
+    split: str  #: ``train``, ``heldout`` or ``fixed``
+    source: Any  #: what the env gets as ``scenario``: a shipped name or the loaded ScenarioSpec
+    scenario_split: str | None  #: the env's ``scenario_split`` (None for fixed scenarios)
+    env_id: str
+    sha256: str | None = None  #: of a user's YAML file
+
+    @property
+    def key(self) -> UnitKey:
+        return (self.label, self.split)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode (picklable: runs in a worker process or a Ray task)."""
+
+    operator: str
+    operator_kwargs: dict
+    scenario: str
+    split: str
+    episode: int
+    seed: int
+    env_id: str
+    source: Any
+    scenario_split: str | None
+    sim_mode: str
+    max_steps: int | None
+
+    @property
+    def key(self) -> tuple[str, str, str, int, int]:
+        return (self.operator, self.scenario, self.split, self.episode, self.seed)
+
+    def describe(self) -> str:
+        return (
+            f"operator {self.operator!r}, scenario {self.scenario!r} ({self.split}), episode {self.episode}, "
+            f"seed {self.seed}"
+        )
+
+
+def episode_seed(seed: int, scenario: str, episode: int) -> int:
+    """The reset seed of episode ``episode`` of ``scenario`` (stable across processes, machines and runs)."""
+    ss = np.random.SeedSequence([int(seed), zlib.crc32(scenario.encode("utf-8")), int(episode)])
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
+
+
+def _is_randomised(spec: Any) -> bool:
+    return spec.clutter is not None or spec.sweep is not None or spec.q_start_low_rad is not None
+
+
+def _env_for(spec: Any, env_id: str) -> str:
+    tasks = set(spec.tasks)
+    return TRACK_ENV_ID if tasks == {"circle"} else env_id
+
+
+def _unit_at_own_split(label: str, source: Any, spec: Any, env_id: str, sha256: str | None = None) -> Unit:
+    """A named scenario or a file: its own default split if randomised, else ``fixed``."""
+    randomised = _is_randomised(spec)
+    split = spec.split if randomised else FIXED_SPLIT
+    return Unit(label, split, source, spec.split if randomised else None, _env_for(spec, env_id), sha256)
+
+
+def _group_units(arg: str, shipped: list[str], env_id: str) -> list[Unit]:
+    """``split:S``: every randomised shipped scenario at split S."""
+    from avnsi_gym.scene.scenarios import SPLITS, load_scenario
+
+    split = arg[len(SPLIT_PREFIX) :]
+    if split not in SPLITS:
+        raise ValueError(f"unknown scenario group {arg!r}; available: {', '.join('split:' + s for s in SPLITS)}")
+    units = []
+    for name in shipped:
+        spec = load_scenario(name)
+        if _is_randomised(spec):
+            units.append(Unit(name, split, name, split, _env_for(spec, env_id)))
+    return units
+
+
+def _shipped_unit(arg: str, shipped: list[str], env_id: str) -> Unit:
+    from avnsi_gym.scene.scenarios import load_scenario
+
+    if arg not in shipped:
+        raise ValueError(
+            f"unknown scenario {arg!r}; shipped: {', '.join(shipped)}; or split:train, split:heldout, "
+            "or a scenario YAML path"
+        )
+    return _unit_at_own_split(arg, arg, load_scenario(arg), env_id)
+
+
+def _file_unit(arg: str, env_id: str) -> Unit:
+    from avnsi_gym.scene.scenarios import load_scenario
+
+    path = Path(arg).expanduser()
+    if not path.is_file():
+        raise ValueError(f"scenario file {arg!r} not found")
+    try:
+        spec = load_scenario(str(path))
+    except ValueError as exc:
+        raise ValueError(f"scenario file {arg!r}: {one_line(exc)}") from None
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    return _unit_at_own_split(arg, spec, spec, env_id, digest)
+
+
+def resolve_scenarios(scenarios: Sequence[str], env_id: str) -> tuple[list[Unit], Groups]:
+    """The units (scenario x split) to run and the groups (``split:S`` -> unit keys); ValueError on a bad entry."""
+    from avnsi_gym.scene.scenarios import scenario_names
+
+    if isinstance(scenarios, str) or not scenarios:
+        raise ValueError(f"scenarios must be a non-empty list of names, split:S or YAML paths, got {scenarios!r}")
+    units: dict[UnitKey, Unit] = {}
+    groups: Groups = {}
+    shipped = scenario_names()
+    for arg in scenarios:
+        if not isinstance(arg, str) or not arg.strip():
+            raise ValueError(f"a scenario must be a non-empty string, got {arg!r}")
+        if arg.startswith(SPLIT_PREFIX):
+            members = _group_units(arg, shipped, env_id)
+            groups[arg] = [u.key for u in members]
+        elif not looks_like_path(arg):
+            members = [_shipped_unit(arg, shipped, env_id)]
+        else:
+            members = [_file_unit(arg, env_id)]
+        for u in members:
+            units.setdefault(u.key, u)
+    return list(units.values()), groups
+
+
+def _check_operator_kwargs(operator_kwargs: dict | None, operators: list[str]) -> dict[str, dict]:
+    kwargs = dict(operator_kwargs or {})
+    for name, kw in kwargs.items():
+        if name not in operators:
+            raise ValueError(
+                f"operator_kwargs names operator {name!r}, which is not evaluated; it maps operator name -> "
+                f"keyword arguments, operators: {', '.join(operators)}"
+            )
+        if not isinstance(kw, dict):
+            raise ValueError(f"operator_kwargs[{name!r}] must be a dict of keyword arguments, got {kw!r}")
+        try:
+            json.dumps(kw, sort_keys=True)
+        except (TypeError, ValueError):
+            raise ValueError(f"operator_kwargs[{name!r}] must be JSON-serialisable, got {kw!r}") from None
+    return {k: dict(v) for k, v in kwargs.items() if v}
+
+
+def check_operators(operators: Sequence[str], operator_kwargs: dict | None) -> tuple[list[str], dict[str, dict]]:
+    """The operators to evaluate (unique, in order) and their non-empty keyword arguments; ValueError on a bad one."""
+    from avnsi_gym.operators import operator_names
+
+    if isinstance(operators, str) or not operators:
+        raise ValueError(f"operators must be a non-empty list of operator names, got {operators!r}")
+    known = operator_names()
+    out: list[str] = []
+    for name in operators:
+        if name not in known:
+            raise ValueError(f"unknown operator {name!r}; available: {', '.join(known)}")
+        if name in INTERACTIVE_OPERATORS:
+            raise ValueError(f"operator {name!r} is interactive and cannot run in a batch evaluation")
+        if name not in out:
+            out.append(name)
+    return out, _check_operator_kwargs(operator_kwargs, out)
+
+
+def check_operator_construction(operators: list[str], kwargs: dict[str, dict], env_ids: Iterable[str]) -> None:
+    """Build each operator once per env (no episode): a bad keyword argument fails here, not in a worker."""
+    import gymnasium as gym
+
+    from avnsi_gym.operators import make_operator
+
+    for env_id in sorted(set(env_ids)):
+        env = gym.make(env_id)
+        try:
+            for name in operators:
+                try:
+                    op = make_operator(name, env, **kwargs.get(name, {}))
+                except Exception as exc:  # any construction failure is a bad argument here
+                    raise ValueError(
+                        f"operator {name!r} with {kwargs.get(name, {})} cannot be built for {env_id}: {one_line(exc)}"
+                    ) from None
+                if hasattr(op, "close"):
+                    op.close()
+        finally:
+            env.close()
+
+
+def make_jobs(
+    operators: list[str],
+    operator_kwargs: dict[str, dict],
+    units: list[Unit],
+    episodes: int,
+    seed: int,
+    sim_mode: str,
+    max_steps: int | None,
+) -> list[Job]:
+    """Every episode of the grid, in canonical order (operator, unit, episode index)."""
+    return [
+        Job(
+            op,
+            operator_kwargs.get(op, {}),
+            u.label,
+            u.split,
+            i,
+            episode_seed(seed, u.label, i),
+            u.env_id,
+            u.source,
+            u.scenario_split,
+            sim_mode,
+            max_steps,
+        )
+        for op in operators
+        for u in units
+        for i in range(episodes)
+    ]
+
+
+__all__ = [
+    "DEFAULT_ENV_ID",
+    "FIXED_SPLIT",
+    "INTERACTIVE_OPERATORS",
+    "SIM_MODES",
+    "SPLIT_PREFIX",
+    "TRACK_ENV_ID",
+    "Job",
+    "Unit",
+    "check_operator_construction",
+    "check_operators",
+    "episode_seed",
+    "make_jobs",
+    "parse_operator_args",
+    "resolve_scenarios",
+]

@@ -1,0 +1,210 @@
+"""``episodes.csv``: the durable, resumable episode log, its typed reader, and the folder lock."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import os
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from avnsi_gym.experiments.evaluate.files import LOCK_FILE
+from avnsi_gym.experiments.io import atomic_write_text, fsync_dir, jsonable
+
+KEY_COLUMNS = ("operator", "scenario", "split", "episode", "seed")
+META_COLUMNS = (*KEY_COLUMNS, "env")
+INT_COLUMNS = ("episode", "seed")
+
+#: an episode's key: (operator, scenario, split, episode, seed)
+EpisodeKey = tuple[str, str, str, int, int]
+
+
+def format_value(v: Any) -> str:
+    """A value as its episodes.csv / summary.csv field (floats by ``repr``: they read back exactly)."""
+    if v is None:
+        return ""
+    if isinstance(v, (bool, np.bool_)):
+        return "True" if v else "False"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    if isinstance(v, str):
+        return v
+    return json.dumps(jsonable(v), sort_keys=True)
+
+
+def parse_value(s: str) -> Any:
+    """The inverse of :func:`format_value` for scalars: None, bool, int, float, else the string."""
+    if s == "":
+        return None
+    if s in ("True", "False"):
+        return s == "True"
+    try:
+        return int(s)
+    except ValueError:
+        pass
+    try:
+        return float(s)
+    except ValueError:
+        return s
+
+
+def csv_line(values: Sequence[str]) -> str:
+    """One CSV line (``\\n`` terminated)."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(values)
+    return buf.getvalue()
+
+
+def _complete(data: bytes) -> bytes:
+    """``data`` without a partial last line (a writer killed mid-line)."""
+    return data[: data.rfind(b"\n") + 1] if data and not data.endswith(b"\n") else data
+
+
+def _csv_rows(data: bytes) -> list[list[str]]:
+    return list(csv.reader(io.StringIO(data.decode("utf-8"), newline="")))
+
+
+def typed_row(raw: dict[str, str]) -> dict[str, Any]:
+    """An episodes.csv row's fields with typed values (episode and seed int, meta columns str, the rest parsed)."""
+    out: dict[str, Any] = {}
+    for k, v in raw.items():
+        if k in INT_COLUMNS:
+            out[k] = int(v)
+        elif k in META_COLUMNS:
+            out[k] = v
+        else:
+            out[k] = parse_value(v)
+    return out
+
+
+class EpisodeLog:
+    """``episodes.csv``: read (dropping a partial last line), append durably, rewrite in canonical order."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.header: list[str] | None = None
+        self.rows: dict[EpisodeKey, dict[str, str]] = {}  #: key -> raw string fields
+        self.dropped_partial_line = False
+        self._fd: int | None = None
+
+    @staticmethod
+    def key_of(raw: dict[str, str]) -> EpisodeKey:
+        return (raw["operator"], raw["scenario"], raw["split"], int(raw["episode"]), int(raw["seed"]))
+
+    def has_rows(self) -> bool:
+        """Whether the file exists with any content (before :meth:`load`)."""
+        return self.path.exists() and self.path.stat().st_size > 0
+
+    def load(self) -> None:
+        """Read the file; a partial last line is cut off the file itself, so appends start from a clean end."""
+        if not self.path.exists():
+            return
+        data = self.path.read_bytes()
+        complete = _complete(data)
+        if complete != data:
+            with open(self.path, "r+b") as fh:
+                fh.truncate(len(complete))
+                fh.flush()
+                os.fsync(fh.fileno())
+            self.dropped_partial_line = True
+        if complete:
+            self._read(_csv_rows(complete))
+
+    def _read(self, lines: list[list[str]]) -> None:
+        header = lines[0]
+        missing = [c for c in META_COLUMNS if c not in header]
+        if missing:
+            raise ValueError(f"{self.path} is not an evaluation episodes file (no column {missing[0]!r})")
+        self.header = header
+        for lineno, fields in enumerate(lines[1:], start=2):
+            if len(fields) != len(header):
+                raise ValueError(f"{self.path} line {lineno}: {len(fields)} fields, the header has {len(header)}")
+            raw = dict(zip(header, fields, strict=True))
+            try:
+                key = self.key_of(raw)
+            except ValueError:
+                raise ValueError(f"{self.path} line {lineno}: episode and seed must be integers") from None
+            self.rows.setdefault(key, raw)
+
+    def _line_of(self, row: dict[str, Any]) -> tuple[str, dict[str, str]]:
+        """The text to append for ``row`` (with the header first in a new file) and its raw fields."""
+        text = ""
+        if self.header is None:
+            self.header = list(row)
+            text = csv_line(self.header)
+        elif set(row) != set(self.header):
+            extra = sorted(set(row) ^ set(self.header))
+            raise ValueError(
+                f"{self.path} has columns that differ from this version's episode summary ({', '.join(extra)}); "
+                "use a new out_dir"
+            )
+        raw = {k: format_value(row[k]) for k in self.header}
+        return text + csv_line([raw[k] for k in self.header]), raw
+
+    def append(self, row: dict[str, Any]) -> None:
+        """Append one episode's row, flushed and fsync'd before returning."""
+        text, raw = self._line_of(row)
+        new = self._fd is None and not self.path.exists()
+        if self._fd is None:
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        buf = text.encode("utf-8")
+        while buf:  # one write(2) in practice; a kill between writes leaves a partial line, dropped on load
+            n = os.write(self._fd, buf)
+            buf = buf[n:]
+        os.fsync(self._fd)
+        if new:
+            fsync_dir(self.path.parent)
+        self.rows.setdefault(self.key_of(raw), raw)
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def rewrite_sorted(self) -> None:
+        """Replace the file atomically with the same rows in canonical order (operator, scenario, split, episode)."""
+        self.close()
+        if self.header is None:
+            return
+        header = self.header
+        text = csv_line(header) + "".join(csv_line([self.rows[k][c] for c in header]) for k in sorted(self.rows))
+        atomic_write_text(self.path, text)
+
+    def parsed(self, key: EpisodeKey) -> dict[str, Any]:
+        """The row of ``key`` with typed values."""
+        return typed_row(self.rows[key])
+
+
+def read_episodes(path: str | Path) -> list[dict[str, Any]]:
+    """The rows of an ``episodes.csv`` with typed values (a partial last line is ignored, the file not changed)."""
+    lines = _csv_rows(_complete(Path(path).read_bytes()))
+    if not lines:
+        return []
+    header = lines[0]
+    return [typed_row(dict(zip(header, fields, strict=True))) for fields in lines[1:]]
+
+
+@contextlib.contextmanager
+def folder_lock(out: Path) -> Iterator[None]:
+    """Hold ``out``'s lock file for the block; ValueError if another evaluation holds it (no lock off POSIX)."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    fh = open(out / LOCK_FILE, "a")  # held for the whole run
+    try:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(f"another evaluation is writing into {out}") from None
+        yield
+    finally:
+        fh.close()
