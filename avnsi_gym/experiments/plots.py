@@ -14,6 +14,11 @@ from avnsi_gym.experiments.io import atomic_savefig  # noqa: E402
 from avnsi_gym.experiments.rollout import Trajectory  # noqa: E402
 
 JOINT_LABELS = [f"joint {i}" for i in range(1, 7)]
+#: |d| above this counts as human input [rad/s]
+INPUT_ACTIVE_EPS = 1e-9
+#: the image frame is drawn with this margin around it [px]
+IMAGE_MARGIN_PX = 20
+GRID_ALPHA = 0.3
 
 
 def _save(fig, path: Path) -> Path:
@@ -42,7 +47,7 @@ def error_and_intent(traj: Trajectory, path: Path, title: str) -> Path:
     ax1.set_ylabel("image error [px]")
     ax1.set_title(title)
     ax1.legend(loc="upper right")
-    ax1.grid(alpha=0.3)
+    ax1.grid(alpha=GRID_ALPHA)
     inset = ax1.inset_axes([0.33, 0.18, 0.38, 0.42])
     tail = t > 3.0
     inset.plot(t[tail], e[tail, 0])
@@ -54,7 +59,7 @@ def error_and_intent(traj: Trajectory, path: Path, title: str) -> Path:
     ax2.set_xlabel("time [s]")
     ax2.set_ylabel("human intent $d$ [rad/s]")
     ax2.legend(ncol=3, fontsize=8, loc="upper right")
-    ax2.grid(alpha=0.3)
+    ax2.grid(alpha=GRID_ALPHA)
     return _save(fig, path)
 
 
@@ -64,21 +69,31 @@ def image_trajectory(
     """The feature's path in the image frame, with start and target marked (image y down)."""
     x = traj["x_px"]
     fig, ax = plt.subplots(figsize=(6.4, 5.2), constrained_layout=True)
-    ax.add_patch(plt.Rectangle((0, 0), width_px, height_px, fill=False, lw=1.5, color="k"))
+    _image_border(ax, width_px, height_px)
     if desired is not None:
         ax.plot(desired[:, 0], desired[:, 1], "--", color="tab:green", label="desired path")
     ax.plot(x[:, 0], x[:, 1], color="tab:blue", label="end-effector feature")
     ax.plot(*x[0], "o", color="tab:blue", label="start")
     xd = traj["x_d_px"][-1]
     ax.plot(*xd, "+", color="tab:red", ms=14, mew=2, label="target")
-    ax.set_xlim(-20, width_px + 20)
-    ax.set_ylim(height_px + 20, -20)
+    _image_axes(ax, width_px, height_px, title)
+    return _save(fig, path)
+
+
+def _image_border(ax, width_px: int, height_px: int) -> None:
+    """The image's border."""
+    ax.add_patch(plt.Rectangle((0, 0), width_px, height_px, fill=False, lw=1.5, color="k"))
+
+
+def _image_axes(ax, width_px: int, height_px: int, title: str, title_fontsize: float | None = None) -> None:
+    """Image coordinates (y down, equal aspect, a margin around the frame), labels, title and legend."""
+    ax.set_xlim(-IMAGE_MARGIN_PX, width_px + IMAGE_MARGIN_PX)
+    ax.set_ylim(height_px + IMAGE_MARGIN_PX, -IMAGE_MARGIN_PX)
     ax.set_aspect("equal")
     ax.set_xlabel("u [px]")
     ax.set_ylabel("v [px]")
-    ax.set_title(title)
+    ax.set_title(title, **({} if title_fontsize is None else {"fontsize": title_fontsize}))
     ax.legend(loc="upper left", fontsize=8)
-    return _save(fig, path)
 
 
 def ablation(adaptive: Trajectory, fixed: Trajectory, path: Path, window_s: float = 6.5) -> Path:
@@ -93,20 +108,25 @@ def ablation(adaptive: Trajectory, fixed: Trajectory, path: Path, window_s: floa
     ax1.set_ylabel("|image error| [px]")
     ax1.set_title(f"convergence, first {window_s} s")
     ax1.legend(fontsize=8)
-    ax1.grid(alpha=0.3, which="both")
+    ax1.grid(alpha=GRID_ALPHA, which="both")
     ax2.plot(adaptive["t_s"], adaptive["depth_true_m"], label="true depth $z$")
     ax2.plot(adaptive["t_s"], adaptive["depth_hat_m"], label=r"estimated depth $\hat z$")
     ax2.set_xlabel("time [s]")
     ax2.set_ylabel("depth [m]")
     ax2.set_title("depth, whole Task 1 run")
     ax2.legend(fontsize=8)
-    ax2.grid(alpha=0.3)
+    ax2.grid(alpha=GRID_ALPHA)
     return _save(fig, path)
+
+
+def _input_active(traj: Trajectory) -> np.ndarray:
+    """Per tick: is the human input on?"""
+    return np.linalg.norm(traj["d"], axis=1) > INPUT_ACTIVE_EPS
 
 
 def _shade_input(ax, traj: Trajectory, label: str = "human input active") -> None:
     """Shade every contiguous stretch of time with |d| > 0 (one legend entry)."""
-    active = np.linalg.norm(traj["d"], axis=1) > 1e-9
+    active = _input_active(traj)
     t = traj["t_s"]
     edges = np.flatnonzero(np.diff(np.concatenate([[0], active.astype(int), [0]])))
     for k, (a, b) in enumerate(zip(edges[::2], edges[1::2], strict=True)):
@@ -128,7 +148,7 @@ def joint_angles(traj: Trajectory, path: Path, title: str, reference: Trajectory
         ax.plot(t, q[:, j], color=f"C{j}", label="with human input")
         ax.set_title(JOINT_LABELS[j])
         ax.set_ylabel(f"$q_{j + 1}$ [rad]")
-        ax.grid(alpha=0.3)
+        ax.grid(alpha=GRID_ALPHA)
         if j >= 3:
             ax.set_xlabel("time [s]")
     axes.flat[0].legend(fontsize=7, loc="best")
@@ -158,7 +178,7 @@ def tracking_error_comparison(
         if lap_start_s is not None:
             ax.axvline(lap_start_s, color="k", ls=":", lw=1, label="end of first lap")
         ax.set_yscale("log")
-        ax.grid(alpha=0.3, which="both")
+        ax.grid(alpha=GRID_ALPHA, which="both")
     ax1.set_ylabel("|image error| [px]")
     ax1.set_title(title)
     ax1.legend(fontsize=7, loc="lower right")
@@ -172,23 +192,17 @@ def circle_tracking(traj: Trajectory, path: Path, width_px: int, height_px: int,
     right: the error vector ``x - x_d`` after ``t0_s`` (a path-following lag traces a small closed curve)."""
     x, xd, t = traj["x_px"], traj["x_d_px"], traj["t_s"]
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4.2), constrained_layout=True)
-    ax1.add_patch(plt.Rectangle((0, 0), width_px, height_px, fill=False, lw=1.5, color="k"))
+    _image_border(ax1, width_px, height_px)
     ax1.plot(x[:, 0], x[:, 1], color="tab:blue", lw=1.2, label="end-effector feature")
     ax1.plot(xd[:, 0], xd[:, 1], "--", color="tab:red", lw=1.2, label="desired path")
     ax1.plot(*x[0], "o", color="tab:blue", label="start")
-    ax1.set_xlim(-20, width_px + 20)
-    ax1.set_ylim(height_px + 20, -20)
-    ax1.set_aspect("equal")
-    ax1.set_xlabel("u [px]")
-    ax1.set_ylabel("v [px]")
-    ax1.set_title(title, fontsize=10)
-    ax1.legend(loc="upper left", fontsize=8)
+    _image_axes(ax1, width_px, height_px, title, title_fontsize=10)
     m = t > t0_s
     e = x[m] - xd[m]
-    _active = np.linalg.norm(traj["d"][m], axis=1) > 1e-9
+    active = _input_active(traj)[m]
     ax2.plot(e[:, 0], e[:, 1], color="tab:blue", lw=1, label="x − x_d")
-    if _active.any():
-        ax2.plot(e[_active, 0], e[_active, 1], ".", color="tab:orange", ms=2, label="while human input active")
+    if active.any():
+        ax2.plot(e[active, 0], e[active, 1], ".", color="tab:orange", ms=2, label="while human input active")
     ax2.plot(0, 0, "+", color="tab:red", ms=12, mew=2, label="zero error")
     ax2.set_aspect("equal", adjustable="datalim")
     ax2.set_xlabel("$e_u$ [px]")
@@ -196,7 +210,7 @@ def circle_tracking(traj: Trajectory, path: Path, width_px: int, height_px: int,
     ax2.invert_yaxis()
     ax2.set_title(f"tracking error after t = {t0_s:g} s", fontsize=10)
     ax2.legend(fontsize=8, loc="upper right")
-    ax2.grid(alpha=0.3)
+    ax2.grid(alpha=GRID_ALPHA)
     return _save(fig, path)
 
 
@@ -222,7 +236,7 @@ def settling_distribution(
         ax.set_xticks(range(len(variants)), list(variants), fontsize=8)
         ax.set_ylabel(f"time to {thr_label} [s]")
         ax.set_title(f"{thr_label}, {len(next(iter(variants.values())))} cameras")
-        ax.grid(alpha=0.3, axis="y")
+        ax.grid(alpha=GRID_ALPHA, axis="y")
     fig.suptitle(title)
     return _save(fig, path)
 
@@ -252,7 +266,7 @@ def _gain_axis(ax, x, ylabel: str, title: str) -> None:
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
+    ax.grid(alpha=GRID_ALPHA)
 
 
 def gain_sensitivity(

@@ -1,4 +1,5 @@
-"""Statistics shared by the experiments: bootstrap confidence intervals with a fixed seed."""
+"""Statistics shared by the experiments: bootstrap confidence intervals with a fixed seed, quantiles of settling
+times (did not settle = +inf), None-tolerant medians, maxima, fractions and correlations."""
 
 from __future__ import annotations
 
@@ -50,3 +51,66 @@ def bootstrap_ci(
     if not (math.isfinite(lo) and math.isfinite(hi)):
         return [m, m]
     return [min(lo, m), max(hi, m)]
+
+
+def time_or_inf(value: float | None) -> float:
+    """A settling time as a float, with None (did not settle) as +inf."""
+    return math.inf if value is None else float(value)
+
+
+def quantiles_none_as_inf(values: Iterable[float | None]) -> tuple[float | None, list[float | None]]:
+    """Median and [25 %, 75 %] (linear interpolation) of times where None (did not settle) counts as +inf.
+
+    A quantile that falls on or interpolates with +inf is None; no value gives ``(None, [None, None])``.
+    """
+    a = np.sort(np.array([time_or_inf(v) for v in values], dtype=float))
+    if a.size == 0:
+        return None, [None, None]
+    out: list[float | None] = []
+    for p in (0.5, 0.25, 0.75):
+        pos = p * (a.size - 1)
+        lo, hi = int(math.floor(pos)), int(math.ceil(pos))
+        frac = pos - lo
+        if not math.isfinite(a[lo]) or (frac > 0 and not math.isfinite(a[hi])):
+            out.append(None)
+        else:
+            out.append(float(a[lo] + frac * (a[hi] - a[lo])) if frac > 0 else float(a[lo]))
+    return out[0], [out[1], out[2]]
+
+
+def median_ci(values: list[float | None]) -> list[float] | None:
+    """95 % bootstrap CI of the median (None if there is no value or any value is None, e.g. a run that never
+    settled)."""
+    if not values or any(v is None for v in values):
+        return None
+    return bootstrap_ci(values, statistic=np.median)
+
+
+def median_or_none(values: Iterable[float | None]) -> float | None:
+    """Median of the values that are not None (None if there is none)."""
+    v = [x for x in values if x is not None]
+    return float(np.median(v)) if v else None
+
+
+def max_or_none(values: Iterable[float | None]) -> float | None:
+    """Maximum of the values that are not None (None if there is none)."""
+    v = [x for x in values if x is not None]
+    return float(np.max(v)) if v else None
+
+
+def fraction_where(flags: Iterable[bool], where: Iterable[bool]) -> float | None:
+    """Fraction of ``flags`` that are true among the positions where ``where`` is true (None if there is none)."""
+    selected = [f for f, w in zip(flags, where, strict=True) if w]
+    return float(np.mean(selected)) if selected else None
+
+
+def pearson_or_none(x: Iterable[float | None], y: Iterable[float | None], min_pairs: int = 3) -> float | None:
+    """Pearson correlation over the positions where both values exist; None with fewer than ``min_pairs`` such
+    pairs or when either side is constant."""
+    pairs = [(a, b) for a, b in zip(x, y, strict=True) if a is not None and b is not None]
+    if len(pairs) < min_pairs:
+        return None
+    xs, ys = np.array(pairs).T
+    if np.std(xs) == 0 or np.std(ys) == 0:
+        return None
+    return float(np.corrcoef(xs, ys)[0, 1])

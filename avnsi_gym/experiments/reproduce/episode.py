@@ -1,0 +1,270 @@
+"""Running one ``reproduce`` job: the environment, the estimate log and the episode's summary."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from avnsi_gym.experiments.reproduce.plan import (
+    ADAPTIVE,
+    NO_ADAPTATION,
+    NO_INPUT,
+    STATS_WINDOW_S,
+    TASK1,
+    TASK1_ID,
+    TASK1_SCENARIO,
+    TASK2_ID,
+    TASK2_SCENARIO,
+    Job,
+)
+from avnsi_gym.experiments.reproduce.results import (
+    CircleSetup,
+    DepthAdaptation,
+    EpisodeSafety,
+    EpisodeSetup,
+    Task1Summary,
+    Task2Summary,
+)
+from avnsi_gym.experiments.rollout import Trajectory, rollout, settling_time_s
+from avnsi_gym.operators import make_operator
+from avnsi_gym.robot import ur5
+
+#: unmodelled marker offsets for the hardware-error estimate [m]
+MARKER_OFFSETS_M = (0.05, 0.10)
+#: |d| above this counts as human input [rad/s]
+ACTIVE_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """What a worker returns for one job."""
+
+    job: Job
+    summary: Task1Summary | Task2Summary
+    setup: EpisodeSetup
+    steps: int
+    error_px: np.ndarray  #: |e| per tick
+    trajectory: Trajectory | None  #: the whole recording if ``job.keep``
+
+
+class EstimateLog(gym.Wrapper):
+    """Records the depth parameters theta_z_hat and the feature point r after reset and after every step."""
+
+    def reset(self, **kwargs):
+        out = self.env.reset(**kwargs)
+        self.theta_z: list[np.ndarray] = []
+        self.r: list[np.ndarray] = []
+        self._record()
+        return out
+
+    def step(self, action):
+        out = self.env.step(action)
+        self._record()
+        return out
+
+    def _record(self) -> None:
+        base = self.env.unwrapped
+        self.theta_z.append(np.array(base.controller.theta_z_hat, dtype=float))
+        self.r.append(np.array(base.feature_position_m(), dtype=float))
+
+    def adaptation_depth_steps_m(self) -> np.ndarray:
+        """Per tick k >= 1, the change of z_hat the adaptation itself caused: (theta_k - theta_{k-1}) . [r_{k-1}; 1].
+
+        (z_hat also changes because r moves at fixed theta; that part is not the adaptation.)
+        """
+        theta = np.asarray(self.theta_z)
+        phi = np.hstack([np.asarray(self.r), np.ones((len(self.r), 1))])
+        return np.einsum("ij,ij->i", theta[1:] - theta[:-1], phi[:-1])
+
+
+def _input_active(traj: Trajectory) -> np.ndarray:
+    return np.linalg.norm(traj["d"], axis=1) > ACTIVE_EPS
+
+
+def _marker_offset_error_at_tick(q: np.ndarray, d: np.ndarray, camera: Any, k_p: float, c_d: float) -> list[float]:
+    """The steady error [px] of each offset length along each flange axis, for one tick's q and d."""
+    frames = ur5.fk_dh_frames(q)
+    J = ur5.position_jacobian_dh(q)
+    J_w = np.stack([frames[i][:3, 2] for i in range(ur5.N_JOINTS)], axis=1)
+    u_n = (np.eye(ur5.N_JOINTS) - np.linalg.pinv(J) @ J) @ d / c_d
+    w = J_w @ u_n
+    R6, r = frames[-1][:3, :3], frames[-1][:3, 3]
+    P = camera.P
+    errors = []
+    for length in MARKER_OFFSETS_M:
+        for axis in range(3):
+            o = length * R6[:, axis]
+            p = r + o
+            z = float(camera.depth(p))
+            x = camera.project(p)
+            J_s = P[:2, :3] - np.outer(x, P[2, :3])
+            errors.append(float(np.linalg.norm(J_s @ np.cross(w, o)) / z / k_p))
+    return errors
+
+
+def marker_offset_error_px(traj: Trajectory, camera: Any, k_p: float, c_d: float) -> dict[str, float]:
+    """First-order estimate of the steady error an unmodelled marker offset would cause during the input.
+
+    The null-space term keeps the flange origin still but turns the flange; a marker ``o`` away from it
+    then moves at ``w x (R o)`` (``w`` the flange's angular velocity under ``u_N = N d / c_d``), and the
+    proportional task term holds it at ``|x_dot| / K_p`` behind. Max over the ticks with ``|d| > 0`` and
+    over offsets along the flange's x, y and z axes, per offset length (DH model = the sim's kinematics).
+    """
+    labels = [f"{length * 100:.0f}cm" for length in MARKER_OFFSETS_M]
+    out = dict.fromkeys(labels, 0.0)
+    for k in np.flatnonzero(_input_active(traj)):
+        # d[k] is applied during the tick that starts at q[k-1]
+        errors = _marker_offset_error_at_tick(traj["q"][k - 1], traj["d"][k], camera, k_p, c_d)
+        for i, label in enumerate(labels):
+            out[label] = max([out[label], *errors[3 * i : 3 * i + 3]])
+    return out
+
+
+def _episode_safety(traj: Trajectory, safety: dict[str, Any]) -> EpisodeSafety:
+    return EpisodeSafety(
+        max_null_space_leak_m_s=float(traj["null_space_leak"].max()),
+        saturated_steps=int(traj["saturated"].sum()),
+        cost_steps=int(np.asarray(traj["cost"]).sum()),
+        min_clearance_m=float(np.min(traj["min_clearance_m"])),
+        collision_count=int(safety["collision_count"]),
+        contact_steps=int(safety["contact_steps"]),
+        self_collision_steps=int(safety["self_collision_steps"]),
+    )
+
+
+def _depth_adaptation(error_px: np.ndarray, depth_steps_m: np.ndarray, t1_index: int) -> DepthAdaptation:
+    falling = error_px[1 : t1_index + 1] < error_px[:t1_index]  # tick k: |e_k| < |e_{k-1}|
+    steps = depth_steps_m[:t1_index]
+    return DepthAdaptation(
+        # the law's z_hat' ~ -(x_dot . e) > 0 while the error falls: does the adaptation only raise z_hat?
+        adapt_raises_depth_when_error_falls_fraction=float(np.mean(steps[falling] >= -1e-12))
+        if falling.any()
+        else None,
+        adapt_depth_change_until_t1_m=float(steps.sum()),
+        adapt_depth_change_after_t1_m=float(np.abs(depth_steps_m[t1_index:]).sum()),
+    )
+
+
+def task1_summary(
+    traj: Trajectory,
+    safety: EpisodeSafety,
+    depth_steps_m: np.ndarray | None = None,
+    marker_offsets_px: dict[str, float] | None = None,
+) -> Task1Summary:
+    """Summary of a Task 1 episode; ``depth_steps_m`` (:meth:`EstimateLog.adaptation_depth_steps_m`) adds what
+    the depth adaptation did."""
+    t, err = traj["t_s"], traj["task_error_px"]
+    window = t <= STATS_WINDOW_S + 1e-9
+    active = _input_active(traj)
+    z_hat, z = traj["depth_hat_m"], traj["depth_true_m"]
+    t1 = settling_time_s(t[window], err[window], 1.0)
+    t1_index = int(np.searchsorted(t, t1)) if t1 is not None else len(t) - 1
+    return Task1Summary(
+        initial_error_px=float(err[0]),
+        t5_s=settling_time_s(t[window], err[window], 5.0),
+        t1_s=t1,
+        final_error_px=float(err[-1]),
+        max_error_during_input_px=float(err[active].max()) if active.any() else None,
+        input_s=float(active.sum() / len(t) * t[-1]) if len(t) > 1 else 0.0,
+        depth_true_initial_m=float(z[0]),
+        depth_true_final_m=float(z[-1]),
+        depth_hat_initial_m=float(z_hat[0]),
+        depth_hat_final_m=float(z_hat[-1]),
+        episode_s=float(t[-1]),
+        safety=safety,
+        depth_adaptation=None if depth_steps_m is None else _depth_adaptation(err, depth_steps_m, t1_index),
+        marker_offset_error_px=marker_offsets_px,
+    )
+
+
+def task2_summary(traj: Trajectory, safety: EpisodeSafety, lap_end_s: float) -> Task2Summary:
+    """Summary of a Task 2 episode; the first lap ends at ``lap_end_s``."""
+    t, err = traj["t_s"], traj["task_error_px"]
+    after = t > lap_end_s
+    active = _input_active(traj)
+
+    def rms(mask):
+        return float(np.sqrt(np.mean(err[mask] ** 2))) if mask.any() else None
+
+    return Task2Summary(
+        initial_error_px=float(err[0]),
+        t5_s=settling_time_s(t, err, 5.0),
+        rms_after_first_lap_px=rms(after),
+        max_after_first_lap_px=float(err[after].max()) if after.any() else None,
+        rms_after_first_lap_input_px=rms(after & active),
+        rms_after_first_lap_no_input_px=rms(after & ~active),
+        depth_ratio_after_first_lap=float(np.mean(traj["depth_hat_m"][after] / traj["depth_true_m"][after]))
+        if after.any()
+        else None,
+        depth_hat_initial_m=float(traj["depth_hat_m"][0]),
+        depth_hat_final_m=float(traj["depth_hat_m"][-1]),
+        depth_true_final_m=float(traj["depth_true_m"][-1]),
+        episode_s=float(t[-1]),
+        safety=safety,
+    )
+
+
+def _make_env(job: Job) -> EstimateLog:
+    env_id, scenario = (TASK1_ID, TASK1_SCENARIO) if job.task == TASK1 else (TASK2_ID, TASK2_SCENARIO)
+    kwargs: dict[str, Any] = {"scenario": scenario, "sim_mode": job.sim_mode}
+    if job.variant == NO_ADAPTATION:
+        kwargs["adaptation"] = False
+    if job.L_z is not None:
+        kwargs["controller_overrides"] = {"L_z": job.L_z}
+    return EstimateLog(gym.make(env_id, **kwargs))
+
+
+def _episode_setup(base: Any, task: str) -> EpisodeSetup:
+    cfg, controller, camera = base.config, base.controller_config, base.true_camera
+    circle = None
+    if task != TASK1:
+        circle = CircleSetup(
+            circle_t0_s=float(cfg.circle_t0_s),
+            circle_period_s=float(cfg.circle_period_s),
+            circle_radius_px=float(cfg.circle_radius_px),
+        )
+    return EpisodeSetup(
+        image_size_px=(camera.width_px, camera.height_px),
+        control_hz=cfg.control_hz,
+        K_p=float(np.mean(controller.K_p)),
+        c_d=float(controller.c_d),
+        L_z=float(controller.L_z),
+        L_k=float(controller.L_k),
+        camera_distance_m=float(np.linalg.norm(camera.position_m - np.asarray(cfg.target_point_m))),
+        fx_px=float(camera.K[0, 0]),
+        circle=circle,
+    )
+
+
+def _summarise(job: Job, traj: Trajectory, env: EstimateLog, setup: EpisodeSetup) -> Task1Summary | Task2Summary:
+    base = env.unwrapped
+    safety = _episode_safety(traj, base.episode_safety())
+    if job.task != TASK1:
+        return task2_summary(traj, safety, base.config.circle_t0_s + base.config.circle_period_s)
+    if job.variant != ADAPTIVE:
+        return task1_summary(traj, safety)
+    offsets = marker_offset_error_px(traj, base.true_camera, setup.K_p, setup.c_d)
+    return task1_summary(traj, safety, env.adaptation_depth_steps_m(), offsets)
+
+
+def run_job(job: Job) -> EpisodeResult:
+    """Run one episode and summarise it (keeping the trajectory if ``job.keep``). Top level: picklable."""
+    env = _make_env(job)
+    try:
+        operator = make_operator("none" if job.variant == NO_INPUT else "paper", env)
+        traj = rollout(env, operator, job.seed, max_steps=job.max_steps)
+        setup = _episode_setup(env.unwrapped, job.task)
+        summary = _summarise(job, traj, env, setup)
+    finally:
+        env.close()
+    return EpisodeResult(
+        job=job,
+        summary=summary,
+        setup=setup,
+        steps=len(traj["t_s"]) - 1,
+        error_px=traj["task_error_px"],
+        trajectory=traj if job.keep else None,
+    )
