@@ -43,6 +43,13 @@ def test_wheel_contains_assets_and_configs(wheel):
     assert any(n.endswith("entry_points.txt") for n in names)
 
 
+def test_wheel_contains_every_module_of_the_source_tree(wheel):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    source = {str(p.relative_to(ROOT)) for p in (ROOT / "avnsi_gym").rglob("*.py")}
+    missing = sorted(source - names)
+    assert not missing, f"modules left out of the wheel (add their package to pyproject.toml): {missing}"
+
+
 def test_env_loads_from_the_installed_wheel(wheel, tmp_path):
     site = tmp_path / "site"
     zipfile.ZipFile(wheel).extractall(site)
