@@ -8,6 +8,9 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
+
+from avnsi_gym.registration import SIM_MODES
 
 
 def _check_out(path: str | None, flag: str = "--out", is_file: bool = False) -> None:
@@ -211,6 +214,12 @@ def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)  # --debug also after the command (not reset when absent)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks on errors")
     sub = p.add_subparsers(dest="command", required=True)
+    for add in (_demo_parser, _reproduce_parser, _bench_parser, _evaluate_parser, _train_parser, _run_parser):
+        add(sub, common)
+    return p
+
+
+def _demo_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     d = sub.add_parser("demo", parents=[common], help="paper Task 1 with the scripted operator of the first experiment")
     d.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
     d.add_argument("--seed", type=int, default=0, help="seed of the camera and initial estimates")
@@ -218,17 +227,21 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
     d.set_defaults(func=_cmd_demo)
 
+
+def _reproduce_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     rp = sub.add_parser(
         "reproduce", parents=[common], help="every result of the paper's experiment section, with statistics"
     )
     rp.add_argument("--out", default="reproduce_out", help="output folder (default: reproduce_out)")
     rp.add_argument("--cameras", type=int, default=None, help="random uncalibrated cameras (default 30; --quick: 3)")
-    rp.add_argument("--sim-mode", default="kinematic", choices=["kinematic", "dynamic"])
+    rp.add_argument("--sim-mode", default="kinematic", choices=SIM_MODES)
     rp.add_argument("--quick", action="store_true", help="3 cameras, shortened runs (about 15 s)")
     rp.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     rp.add_argument("--no-progress", action="store_true", help="no progress bar")
     rp.set_defaults(func=_cmd_reproduce)
 
+
+def _bench_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     b = sub.add_parser("bench", parents=[common], help="speed figures, each beside a baseline measured in the same run")
     b.add_argument("--repeats", type=int, default=5, help="repeats per figure (median, min, max)")
     b.add_argument("--budget", choices=["full", "tiny"], default="full", help="tiny: seconds, for smoke tests")
@@ -238,6 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-progress", action="store_true")
     b.set_defaults(func=_cmd_bench)
 
+
+def _evaluate_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     ev = sub.add_parser(
         "evaluate", parents=[common], help="operators x scenarios x episodes: table with bootstrap CIs, figures, resume"
     )
@@ -257,7 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=int, default=20, help="episodes per operator and scenario")
     ev.add_argument("--seed", type=int, default=0, help="episode seeds derive from (seed, scenario, index)")
     ev.add_argument("--workers", type=int, default=1, help="processes (local) or CPUs of a local Ray instance")
-    ev.add_argument("--sim-mode", default="kinematic", choices=["kinematic", "dynamic"])
+    ev.add_argument("--sim-mode", default="kinematic", choices=SIM_MODES)
     ev.add_argument("--out", default="evaluation_out", help="output folder; a rerun resumes there")
     ev.add_argument("--backend", default="local", choices=["local", "ray"])
     ev.add_argument("--address", default=None, help="existing Ray cluster (backend ray), e.g. auto or ray://head:10001")
@@ -272,6 +287,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_cmd_evaluate)
 
+
+def _train_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     t = sub.add_parser(
         "train", parents=[common], help="train a stable-baselines3 surrogate operator from a YAML config"
     )
@@ -286,6 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(func=_cmd_train)
 
+
+def _run_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     r = sub.add_parser("run", parents=[common], help="one episode with any operator; prints the episode safety summary")
     r.add_argument("--env", default="avnsi_gym/NullSpaceReach-v0", help="env ID")
     r.add_argument("--scenario", default="empty", help="shipped scenario name or a scenario YAML path")
@@ -296,14 +315,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="[OPERATOR.]KEY=VALUE",
         help="operator keyword, value parsed as JSON (repeatable)",
     )
-    r.add_argument("--sim-mode", default="kinematic", choices=["kinematic", "dynamic"])
+    r.add_argument("--sim-mode", default="kinematic", choices=SIM_MODES)
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--max-steps", type=int, default=None, help="stop after this many ticks")
     r.add_argument("--render", default=None, help="'human': PyBullet GUI in real time")
     r.add_argument("--record", default=None, metavar="OUT.mp4", help="write a video of the third-person view")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line)")
     r.set_defaults(func=_cmd_run)
-    return p
 
 
 def main(argv: list[str] | None = None) -> int:

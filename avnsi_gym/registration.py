@@ -20,6 +20,8 @@ ENV_SPECS: tuple[EnvSpec, ...] = (
 )
 
 ENV_IDS = tuple(spec.id for spec in ENV_SPECS)
+#: the ``sim_mode`` keyword of every env: q integrated exactly with distance queries, or PyBullet motors and contacts
+SIM_MODES = ("kinematic", "dynamic")
 
 
 def register_envs() -> None:
