@@ -116,70 +116,61 @@ def _resolve(path: str | Path, what: str) -> Path:
 
 
 class ObsNormalizer:
-    """The observation part of a saved ``VecNormalize``, applied to single observations (numpy only)."""
+    """A saved ``VecNormalize``'s observation normalisation (``VecNormalize.normalize_obs``) applied to single
+    observations, with its statistics checked when loaded."""
 
     def __init__(self, path: str | Path):
         p = _resolve(path, "VecNormalize statistics")
         try:
             with open(p, "rb") as fh:
-                vn = pickle.load(fh)  # trusted path only: see the module docstring
-            rms = vn.obs_rms
-            self.norm_obs = bool(getattr(vn, "norm_obs", True))
-            self.clip_obs = float(vn.clip_obs)
-            self.epsilon = float(vn.epsilon)
-            keys = getattr(vn, "norm_obs_keys", None)
-            if isinstance(rms, dict):
-                self.stats: Any = {k: (np.asarray(v.mean, float), np.asarray(v.var, float)) for k, v in rms.items()}
-                self.keys = list(keys) if keys is not None else list(rms)
-            else:
-                self.stats = (np.asarray(rms.mean, float), np.asarray(rms.var, float))
-                self.keys = None
+                self.vec_normalize = pickle.load(fh)  # trusted path only: see the module docstring
+            rms = self.vec_normalize.obs_rms
+            self.keys = (
+                list(getattr(self.vec_normalize, "norm_obs_keys", None) or rms) if isinstance(rms, dict) else None
+            )
+            stats = {k: rms[k] for k in self.keys} if self.keys is not None else {"": rms}
+            self.stats = {k: (np.asarray(v.mean, float), np.asarray(v.var, float)) for k, v in stats.items()}
+            clip, eps = float(self.vec_normalize.clip_obs), float(self.vec_normalize.epsilon)
         except Exception as exc:  # unpickling can raise almost anything on a corrupt file
             raise ValueError(f"cannot load VecNormalize statistics from {str(p)!r}: {exc}") from exc
         self.path = p
-        self._check_statistics()
+        self._check_statistics(clip, eps)
 
-    def _check_statistics(self) -> None:
+    def _check_statistics(self, clip_obs: float, epsilon: float) -> None:
         """Finite means, finite non-negative variances, a positive clip: anything else would turn observations into
         NaN (and the policy's error would not name the file)."""
-        pairs = self.stats.items() if isinstance(self.stats, dict) else [("", self.stats)]
-        for key, (mean, var) in pairs:
+        for key, (mean, var) in self.stats.items():
             where = f" (key {key!r})" if key else ""
             if not np.all(np.isfinite(mean)) or not np.all(np.isfinite(var)) or np.any(var < 0):
                 raise ValueError(
                     f"VecNormalize statistics {str(self.path)!r}{where} are corrupt: means and variances must be "
                     f"finite and variances non-negative (min variance {float(np.min(var)):g})"
                 )
-        if not (
-            math.isfinite(self.clip_obs) and self.clip_obs > 0 and math.isfinite(self.epsilon) and self.epsilon >= 0
-        ):
+        clip_ok = math.isfinite(clip_obs) and clip_obs > 0
+        if not (clip_ok and math.isfinite(epsilon) and epsilon >= 0):
             raise ValueError(
-                f"VecNormalize statistics {str(self.path)!r} are corrupt: clip_obs = {self.clip_obs}, "
-                f"epsilon = {self.epsilon}"
+                f"VecNormalize statistics {str(self.path)!r} are corrupt: clip_obs = {clip_obs}, epsilon = {epsilon}"
             )
 
-    def _one(self, x: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
-        if np.shape(mean) != np.shape(x):
-            raise ValueError(
-                f"VecNormalize statistics {str(self.path)!r} have shape {np.shape(mean)}, observation {np.shape(x)}"
-            )
-        return np.clip((x - mean) / np.sqrt(var + self.epsilon), -self.clip_obs, self.clip_obs)
+    def _check_shapes(self, obs: Any) -> None:
+        if (self.keys is None) == isinstance(obs, dict):
+            kind = "a flat observation" if self.keys is None else "a Dict observation"
+            raise ValueError(f"VecNormalize statistics {str(self.path)!r} are for {kind}")
+        for key, (mean, _) in self.stats.items():
+            x = obs[key] if key else obs
+            if np.shape(mean) != np.shape(x):
+                raise ValueError(
+                    f"VecNormalize statistics {str(self.path)!r} have shape {np.shape(mean)}, observation {np.shape(x)}"
+                )
 
     def __call__(self, obs: Any) -> Any:
-        if not self.norm_obs:
+        if not getattr(self.vec_normalize, "norm_obs", True):
             return obs
+        self._check_shapes(obs)
         if self.keys is None:
-            if isinstance(obs, dict):
-                raise ValueError(f"VecNormalize statistics {str(self.path)!r} are for a flat observation, got a dict")
-            mean, var = self.stats
-            return self._one(np.asarray(obs, dtype=float), mean, var).astype(np.float32)
-        if not isinstance(obs, dict):
-            raise ValueError(f"VecNormalize statistics {str(self.path)!r} are for a Dict observation")
-        out = dict(obs)
-        for k in self.keys:
-            mean, var = self.stats[k]
-            out[k] = self._one(np.asarray(obs[k], dtype=float), mean, var).astype(np.float32)
-        return out
+            return self.vec_normalize.normalize_obs(np.asarray(obs, dtype=float)).astype(np.float32)
+        out = self.vec_normalize.normalize_obs({k: np.asarray(v, dtype=float) for k, v in obs.items()})
+        return {k: (np.asarray(v, np.float32) if k in self.keys else obs[k]) for k, v in out.items()}
 
 
 @register_operator("policy")
