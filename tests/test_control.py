@@ -277,3 +277,61 @@ def test_jacobian_terms_without_projector_gives_the_same_null_space_motion(rng):
             np.testing.assert_allclose(d - lean.J_pinv @ (J @ d), full.N @ d, atol=1e-12)
         else:  # damped: the exact projector is still returned
             np.testing.assert_array_equal(lean.N, full.N)
+
+
+def _track_circle(cam, ctl, seconds=60.0, radius_px=100.0, period_s=30.0):
+    """Pure-numpy closed loop q_{k+1} = q_k + dt u_k on a circle through the start's image point; returns the
+    image error [px] per tick."""
+    from avnsi_gym.envs.tasks import CircleTask
+
+    q = Q_START.copy()
+    x0 = cam.project(fk_dh(q))
+    task = CircleTask((x0[0] - radius_px, x0[1]), radius_px, period_s, 0.0)
+    errors = []
+    for k in range(int(seconds / ctl.dt_s)):
+        t = k * ctl.dt_s
+        r = fk_dh(q)
+        x_d = task.target(t)
+        ctl.observe(cam.project(r), r, x_d)
+        errors.append(float(np.linalg.norm(cam.project(r) - x_d)))
+        out = ctl.command(position_jacobian_dh(q), np.zeros(6), task.target_velocity(t, ctl.dt_s))
+        q = q + ctl.dt_s * out.u
+    return np.array(errors)
+
+
+def test_feedforward_removes_the_tracking_lag_with_exact_estimates(rng):
+    """Exact estimates, no adaptation: the proportional law lags by |x_d_dot| / K_p (2 pi 100 px / 30 s / 5 =
+    4.19 px); with the feed-forward the lag is gone up to the projection's curvature over one tick."""
+    cam = random_camera(rng)
+    lag = {}
+    for ff in (False, True):
+        ctl = AdaptiveVisionController(
+            ControllerConfig(K_p=[5.0, 5.0], adaptation=False, feedforward=ff), 1 / 30, cam.center_px
+        )
+        ctl.reset(cam.theta_z(SCALE), cam.theta_k(SCALE))
+        lag[ff] = np.sqrt(np.mean(_track_circle(cam, ctl)[900:] ** 2))  # after the first lap
+    assert lag[False] == pytest.approx(2 * np.pi * 100 / 30 / 5, rel=0.05)
+    assert lag[True] < 0.02 * lag[False]
+
+
+def test_feedforward_with_adaptation_tracks_better_and_keeps_the_estimates_bounded(rng):
+    cam = random_camera(rng)
+    rms = {}
+    for ff in (False, True):
+        ctl = _controller_at(cam, np.random.default_rng(3), K_p=[5.0, 5.0], feedforward=ff)
+        err = _track_circle(cam, ctl)
+        rms[ff] = np.sqrt(np.mean(err[900:] ** 2))
+        assert np.all(np.isfinite(ctl.theta_k_hat)) and ctl.depth_hat_m > 0
+    assert rms[True] < 0.5 * rms[False]
+
+
+def test_feedforward_is_ignored_when_off_and_for_a_fixed_target(rng):
+    cam = random_camera(rng)
+    r = fk_dh(Q_START)
+    outs = []
+    for ff, v in ((False, np.array([30.0, -20.0])), (True, None), (True, np.zeros(2)), (False, None)):
+        ctl = _controller_at(cam, np.random.default_rng(4), feedforward=ff)
+        ctl.observe(cam.project(r), r, np.array([720.0, 540.0]))
+        outs.append(ctl.command(position_jacobian_dh(Q_START), np.zeros(6), v).u)
+    for u in outs[1:]:
+        np.testing.assert_array_equal(u, outs[0])

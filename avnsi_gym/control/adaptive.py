@@ -14,6 +14,28 @@ Per control tick k (the env calls these in this order):
 
 Everything the adaptation sees is in normalised image coordinates (see ``regressors``); the
 task term is scale-invariant, so K_p acts on pixels exactly as in the paper.
+
+**Tracking feed-forward** (``feedforward: true``; an extension beyond the paper, off by default). For a moving
+target the paper's law leaves a lag: with exact estimates ``e_dot = -K_p e - x_d_dot``, so on the circle of Task 2
+``|e| -> |x_d_dot| / K_p`` (times ``z / z_hat`` with estimated depth). The feed-forward adds the target's image
+velocity through the estimated Jacobians::
+
+    u_T = -z_hat J^+ J_s_hat^+ (K_p e - x_d_dot)
+
+*Derivation.* The plant is ``z x_dot = J_s r_dot`` and, by the regressors, ``z_hat x_dot - J_s_hat r_dot =
+Y_z dtheta_z - Y_k dtheta_k`` (dtheta = estimate - truth). With ``r_dot = J u_T`` and ``J J^+ = I``,
+``J_s_hat J_s_hat^+ = I``: ``J_s_hat r_dot = z_hat (x_d_dot - K_p e)``, hence
+``e_dot = x_dot - x_d_dot = -K_p e + z_hat^-1 (Y_z dtheta_z - Y_k dtheta_k)``. With the paper's adaptation laws and
+``V = 1/2 e'e + 1/2 dtheta_k' L_k^-1 dtheta_k + 1/2 dtheta_z' L_z^-1 dtheta_z`` the cross terms cancel as in the
+paper's proof, so ``V_dot = -e' K_p e <= 0`` also for a moving target (without the feed-forward,
+``V_dot = -e' K_p e - e' x_d_dot``, which is not sign-definite: the lag).
+
+*Limits.* The argument needs ``z_hat > 0`` (kept by the projection onto ``z_hat >= z_min``), ``J_s_hat`` of rank 2
+and ``J`` of rank 3 (the damped pseudo-inverses break ``J_s_hat J_s_hat^+ = I`` near singularities), no
+saturation (scaling the command scales the feed-forward too), and a known target velocity. In discrete time the
+env passes the target's mean velocity over the coming tick (its secant), which makes the feed-forward exact for
+the integrator ``q_{k+1} = q_k + dt u_k`` up to the projection's curvature over one tick; V's monotone decrease is
+not guaranteed tick by tick, only in the continuous-time limit.
 """
 
 from __future__ import annotations
@@ -88,6 +110,9 @@ class ControllerConfig:
     adapt_deadzone_px: float = field(0.0, lo=0.0, hi=1e4)
     #: freeze adaptation once the command has been saturated this long without a break [s]
     windup_saturation_s: float = field(1.0, lo=0.0, hi=1e4)
+    #: add the target's image velocity through the estimated Jacobians (an extension beyond the paper; see the
+    #: module docstring)
+    feedforward: bool = False
 
     def validate(self) -> None:
         if self.n_k not in reg.VALID_N_K:
@@ -260,8 +285,11 @@ class AdaptiveVisionController:
         return adapted
 
     # -- control -----------------------------------------------------------------------
-    def command(self, J: np.ndarray, d_rad_s: np.ndarray) -> ControlOutput:
-        """Joint-velocity command for the stored sample, the 3x6 position Jacobian and intent d."""
+    def command(self, J: np.ndarray, d_rad_s: np.ndarray, x_d_dot_px_s: np.ndarray | None = None) -> ControlOutput:
+        """Joint-velocity command for the stored sample, the 3x6 position Jacobian and intent d [rad/s].
+
+        ``x_d_dot_px_s``: the target's image velocity [px/s], used by the feed-forward (``feedforward: true``)
+        and ignored otherwise; None = a fixed target."""
         if self._x_bar is None:
             raise RuntimeError("call observe() before command()")
         cfg = self.config
@@ -269,7 +297,10 @@ class AdaptiveVisionController:
         Js_hat = reg.image_jacobian(self.theta_k_hat, self._x_bar, self.n_k)
         e0, e1 = self._e_bar.tolist()
         w = (self._K_p[0] * e0, self._K_p[1] * e1)
-        r_dot, sigma_js = pinv_2x3_apply(Js_hat, w, cfg.image_jacobian_sigma_threshold)  # J_s_hat^+ K_p e
+        if cfg.feedforward and x_d_dot_px_s is not None:
+            v0, v1 = (float(v) / self.scale_px for v in x_d_dot_px_s)
+            w = (w[0] - v0, w[1] - v1)
+        r_dot, sigma_js = pinv_2x3_apply(Js_hat, w, cfg.image_jacobian_sigma_threshold)  # J_s_hat^+ (K_p e - x_d_dot)
         u_T = jt.J_pinv @ r_dot * (-self._z_hat)
         d = np.asarray(d_rad_s, dtype=float)
         if jt.N is None:  # undamped closed form: N d = d - J^+ J d exactly

@@ -16,6 +16,10 @@ class SetpointTask:
     def target(self, t_s: float) -> np.ndarray:
         return np.asarray(self.target_px, dtype=float)
 
+    def target_velocity(self, t_s: float, dt_s: float) -> np.ndarray:
+        """The target's mean image velocity over [t, t + dt] [px/s]: zero."""
+        return np.zeros(2)
+
 
 @dataclass(frozen=True)
 class CircleTask:
@@ -34,3 +38,7 @@ class CircleTask:
         return np.array(
             [self.center_px[0] + self.radius_px * np.cos(phase), self.center_px[1] + self.radius_px * np.sin(phase)]
         )
+
+    def target_velocity(self, t_s: float, dt_s: float) -> np.ndarray:
+        """The target's mean image velocity over [t, t + dt] [px/s] (the secant: exact for one control tick)."""
+        return (self.target(t_s + dt_s) - self.target(t_s)) / dt_s
