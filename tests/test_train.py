@@ -80,7 +80,10 @@ def test_smoke_training_writes_files(trained):
     assert trained["summary"]["num_timesteps"] >= TINY["total_timesteps"]
     for f in ("model.zip", "vecnormalize.pkl", "agent.json", "config.yaml", "learning_curve.png", "training.json"):
         assert (out / f).is_file(), f
-    assert (out / "eval" / "evaluations.npz").is_file()
+    assert (out / "eval" / "evaluations.npz").is_file() and (out / "eval" / "best_model.zip").is_file()
+    evals = np.load(out / "eval" / "evaluations.npz")
+    assert len(evals["timesteps"]) >= 1 and evals["results"].shape[0] == len(evals["timesteps"])
+    assert sorted(p.name for p in (out / "eval").iterdir()) == ["best_model.zip", "evaluations.npz"]  # no scratch
     found = latest_checkpoint(out / "checkpoints")
     assert found is not None and found[1] is not None and found[2] >= TINY["total_timesteps"]
     assert not list(out.rglob("*.tmp"))  # atomic writes leave no temporaries

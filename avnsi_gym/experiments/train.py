@@ -336,66 +336,26 @@ def latest_checkpoint(ckpt_dir: Path) -> tuple[Path, Path | None, int] | None:
 
 
 def _callbacks(cfg: LoadedConfig, out: Path, eval_env, progress: bool, total: int, curve: list):
-    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
-
-    class AtomicCheckpoint(CheckpointCallback):
-        """CheckpointCallback whose model and VecNormalize files are written atomically."""
-
-        def _on_step(self) -> bool:
-            if self.n_calls % self.save_freq == 0:
-                self.save_now()
-            return True
-
-        def save_now(self) -> None:
-            atomic_save_model(self.model, Path(self._checkpoint_path(extension="zip")))
-            vn = self.model.get_vec_normalize_env()
-            if vn is not None:
-                atomic_save_vecnormalize(vn, Path(self._checkpoint_path("vecnormalize_", extension="pkl")))
-
-    class Curve(BaseCallback):
-        """Training episode returns (from Monitor) against the step counter, and a tqdm bar."""
-
-        def __init__(self):
-            super().__init__()
-            self.bar = None
-
-        def _on_training_start(self) -> None:
-            if progress:
-                from tqdm.auto import tqdm
-
-                self.bar = tqdm(total=total, initial=self.model.num_timesteps, unit="step", desc="train")
-
-        def _on_step(self) -> bool:
-            for info in self.locals.get("infos", []):
-                ep = info.get("episode")
-                if ep is not None:
-                    curve.append((int(self.num_timesteps), float(ep["r"]), int(ep["l"])))
-            if self.bar is not None:
-                self.bar.n = min(self.num_timesteps, total)
-                self.bar.refresh() if self.n_calls % 50 == 0 else None
-            return True
-
-        def _on_training_end(self) -> None:
-            if self.bar is not None:
-                self.bar.n = min(self.num_timesteps, total)
-                self.bar.close()
+    from avnsi_gym.experiments.callbacks import AtomicCheckpoint, AtomicEval, LearningCurve
 
     n = cfg.train.n_envs
     ckpt = AtomicCheckpoint(
+        atomic_save_model,
+        atomic_save_vecnormalize,
         save_freq=max(cfg.train.checkpoint_freq // n, 1),
         save_path=str(out / "checkpoints"),
         name_prefix=CHECKPOINT_PREFIX,
-        save_vecnormalize=True,
     )
-    cbs = [ckpt, Curve()]
+    cbs = [ckpt, LearningCurve(curve, total, progress)]
     if eval_env is not None:
+        ev = cfg.train.eval
+        eval_freq = max(ev.eval_freq // n, 1)
         cbs.append(
-            EvalCallback(
+            AtomicEval(
                 eval_env,
-                n_eval_episodes=cfg.train.eval.n_eval_episodes,
-                eval_freq=max(cfg.train.eval.eval_freq // n, 1),
-                log_path=str(out / "eval"),
-                best_model_save_path=str(out / "eval"),
+                out / "eval",
+                n_eval_episodes=ev.n_eval_episodes,
+                eval_freq=eval_freq,
                 deterministic=True,
                 verbose=0,
             )
