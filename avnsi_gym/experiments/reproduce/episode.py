@@ -14,19 +14,17 @@ from avnsi_gym.experiments.reproduce.plan import (
     NO_INPUT,
     STATS_WINDOW_S,
     TASK1,
-    TASK1_ID,
-    TASK1_SCENARIO,
-    TASK2_ID,
-    TASK2_SCENARIO,
+    TASK_ENVS,
     Job,
+    JobKey,
 )
 from avnsi_gym.experiments.reproduce.results import (
-    CircleSetup,
-    DepthAdaptation,
-    EpisodeSafety,
-    EpisodeSetup,
+    AdaptiveTask1Summary,
+    EpisodeSummary,
     Task1Summary,
     Task2Summary,
+    TaskSetup,
+    TrackSetup,
 )
 from avnsi_gym.experiments.rollout import Trajectory, rollout, settling_time_s
 from avnsi_gym.operators import make_operator
@@ -44,10 +42,14 @@ class EpisodeResult:
 
     job: Job
     summary: Task1Summary | Task2Summary
-    setup: EpisodeSetup
+    setup: TaskSetup
     steps: int
     error_px: np.ndarray  #: |e| per tick
     trajectory: Trajectory | None  #: the whole recording if ``job.keep``
+
+
+#: the results of a run's jobs, by job key
+Runs = dict[JobKey, EpisodeResult]
 
 
 class EstimateLog(gym.Wrapper):
@@ -89,19 +91,15 @@ def _marker_offset_error_at_tick(q: np.ndarray, d: np.ndarray, camera: Any, k_p:
     frames = ur5.fk_dh_frames(q)
     J = ur5.position_jacobian_dh(q)
     J_w = np.stack([frames[i][:3, 2] for i in range(ur5.N_JOINTS)], axis=1)
-    u_n = (np.eye(ur5.N_JOINTS) - np.linalg.pinv(J) @ J) @ d / c_d
-    w = J_w @ u_n
+    w = J_w @ ((np.eye(ur5.N_JOINTS) - np.linalg.pinv(J) @ J) @ d / c_d)
     R6, r = frames[-1][:3, :3], frames[-1][:3, 3]
-    P = camera.P
     errors = []
     for length in MARKER_OFFSETS_M:
         for axis in range(3):
             o = length * R6[:, axis]
-            p = r + o
-            z = float(camera.depth(p))
-            x = camera.project(p)
-            J_s = P[:2, :3] - np.outer(x, P[2, :3])
-            errors.append(float(np.linalg.norm(J_s @ np.cross(w, o)) / z / k_p))
+            x = camera.project(r + o)
+            J_s = camera.P[:2, :3] - np.outer(x, camera.P[2, :3])
+            errors.append(float(np.linalg.norm(J_s @ np.cross(w, o)) / float(camera.depth(r + o)) / k_p))
     return errors
 
 
@@ -123,64 +121,61 @@ def marker_offset_error_px(traj: Trajectory, camera: Any, k_p: float, c_d: float
     return out
 
 
-def _episode_safety(traj: Trajectory, safety: dict[str, Any]) -> EpisodeSafety:
-    return EpisodeSafety(
+def _summary_fields(traj: Trajectory, safety: dict[str, Any]) -> dict[str, Any]:
+    """The :class:`EpisodeSummary` fields of an episode (``safety``: the env's ``episode_safety()``)."""
+    err, z_hat, z = traj["task_error_px"], traj["depth_hat_m"], traj["depth_true_m"]
+    return dict(
+        initial_error_px=float(err[0]),
+        depth_hat_initial_m=float(z_hat[0]),
+        depth_hat_final_m=float(z_hat[-1]),
+        depth_true_final_m=float(z[-1]),
+        episode_s=float(traj["t_s"][-1]),
         max_null_space_leak_m_s=float(traj["null_space_leak"].max()),
         saturated_steps=int(traj["saturated"].sum()),
         cost_steps=int(np.asarray(traj["cost"]).sum()),
         min_clearance_m=float(np.min(traj["min_clearance_m"])),
-        collision_count=int(safety["collision_count"]),
-        contact_steps=int(safety["contact_steps"]),
-        self_collision_steps=int(safety["self_collision_steps"]),
+        **{key: int(safety[key]) for key in ("collision_count", "contact_steps", "self_collision_steps")},
     )
 
 
-def _depth_adaptation(error_px: np.ndarray, depth_steps_m: np.ndarray, t1_index: int) -> DepthAdaptation:
-    falling = error_px[1 : t1_index + 1] < error_px[:t1_index]  # tick k: |e_k| < |e_{k-1}|
+def task1_summary(traj: Trajectory, safety: dict[str, Any]) -> Task1Summary:
+    """Summary of a Task 1 episode (settling times on the first ``STATS_WINDOW_S``)."""
+    t, err = traj["t_s"], traj["task_error_px"]
+    window = t <= STATS_WINDOW_S + 1e-9
+    active = _input_active(traj)
+    return Task1Summary(
+        **_summary_fields(traj, safety),
+        t5_s=settling_time_s(t[window], err[window], 5.0),
+        t1_s=settling_time_s(t[window], err[window], 1.0),
+        final_error_px=float(err[-1]),
+        max_error_during_input_px=float(err[active].max()) if active.any() else None,
+        input_s=float(active.sum() / len(t) * t[-1]) if len(t) > 1 else 0.0,
+        depth_true_initial_m=float(traj["depth_true_m"][0]),
+    )
+
+
+def adaptive_task1_summary(
+    summary: Task1Summary, traj: Trajectory, depth_steps_m: np.ndarray, marker_offsets_px: dict[str, float]
+) -> AdaptiveTask1Summary:
+    """``summary`` with what the depth adaptation did (``depth_steps_m``: :meth:`EstimateLog.adaptation_depth_steps_m`)
+    and the marker offset estimate (:func:`marker_offset_error_px`)."""
+    t, err = traj["t_s"], traj["task_error_px"]
+    t1_index = int(np.searchsorted(t, summary.t1_s)) if summary.t1_s is not None else len(t) - 1
+    falling = err[1 : t1_index + 1] < err[:t1_index]  # tick k: |e_k| < |e_{k-1}|
     steps = depth_steps_m[:t1_index]
-    return DepthAdaptation(
+    return AdaptiveTask1Summary(
+        **vars(summary),
         # the law's z_hat' ~ -(x_dot . e) > 0 while the error falls: does the adaptation only raise z_hat?
         adapt_raises_depth_when_error_falls_fraction=float(np.mean(steps[falling] >= -1e-12))
         if falling.any()
         else None,
         adapt_depth_change_until_t1_m=float(steps.sum()),
         adapt_depth_change_after_t1_m=float(np.abs(depth_steps_m[t1_index:]).sum()),
-    )
-
-
-def task1_summary(
-    traj: Trajectory,
-    safety: EpisodeSafety,
-    depth_steps_m: np.ndarray | None = None,
-    marker_offsets_px: dict[str, float] | None = None,
-) -> Task1Summary:
-    """Summary of a Task 1 episode; ``depth_steps_m`` (:meth:`EstimateLog.adaptation_depth_steps_m`) adds what
-    the depth adaptation did."""
-    t, err = traj["t_s"], traj["task_error_px"]
-    window = t <= STATS_WINDOW_S + 1e-9
-    active = _input_active(traj)
-    z_hat, z = traj["depth_hat_m"], traj["depth_true_m"]
-    t1 = settling_time_s(t[window], err[window], 1.0)
-    t1_index = int(np.searchsorted(t, t1)) if t1 is not None else len(t) - 1
-    return Task1Summary(
-        initial_error_px=float(err[0]),
-        t5_s=settling_time_s(t[window], err[window], 5.0),
-        t1_s=t1,
-        final_error_px=float(err[-1]),
-        max_error_during_input_px=float(err[active].max()) if active.any() else None,
-        input_s=float(active.sum() / len(t) * t[-1]) if len(t) > 1 else 0.0,
-        depth_true_initial_m=float(z[0]),
-        depth_true_final_m=float(z[-1]),
-        depth_hat_initial_m=float(z_hat[0]),
-        depth_hat_final_m=float(z_hat[-1]),
-        episode_s=float(t[-1]),
-        safety=safety,
-        depth_adaptation=None if depth_steps_m is None else _depth_adaptation(err, depth_steps_m, t1_index),
         marker_offset_error_px=marker_offsets_px,
     )
 
 
-def task2_summary(traj: Trajectory, safety: EpisodeSafety, lap_end_s: float) -> Task2Summary:
+def task2_summary(traj: Trajectory, safety: dict[str, Any], lap_end_s: float) -> Task2Summary:
     """Summary of a Task 2 episode; the first lap ends at ``lap_end_s``."""
     t, err = traj["t_s"], traj["task_error_px"]
     after = t > lap_end_s
@@ -190,7 +185,7 @@ def task2_summary(traj: Trajectory, safety: EpisodeSafety, lap_end_s: float) -> 
         return float(np.sqrt(np.mean(err[mask] ** 2))) if mask.any() else None
 
     return Task2Summary(
-        initial_error_px=float(err[0]),
+        **_summary_fields(traj, safety),
         t5_s=settling_time_s(t, err, 5.0),
         rms_after_first_lap_px=rms(after),
         max_after_first_lap_px=float(err[after].max()) if after.any() else None,
@@ -199,16 +194,11 @@ def task2_summary(traj: Trajectory, safety: EpisodeSafety, lap_end_s: float) -> 
         depth_ratio_after_first_lap=float(np.mean(traj["depth_hat_m"][after] / traj["depth_true_m"][after]))
         if after.any()
         else None,
-        depth_hat_initial_m=float(traj["depth_hat_m"][0]),
-        depth_hat_final_m=float(traj["depth_hat_m"][-1]),
-        depth_true_final_m=float(traj["depth_true_m"][-1]),
-        episode_s=float(t[-1]),
-        safety=safety,
     )
 
 
 def _make_env(job: Job) -> EstimateLog:
-    env_id, scenario = (TASK1_ID, TASK1_SCENARIO) if job.task == TASK1 else (TASK2_ID, TASK2_SCENARIO)
+    env_id, scenario = TASK_ENVS[job.task]
     kwargs: dict[str, Any] = {"scenario": scenario, "sim_mode": job.sim_mode}
     if job.variant == NO_ADAPTATION:
         kwargs["adaptation"] = False
@@ -217,16 +207,11 @@ def _make_env(job: Job) -> EstimateLog:
     return EstimateLog(gym.make(env_id, **kwargs))
 
 
-def _episode_setup(base: Any, task: str) -> EpisodeSetup:
+def _task_setup(base: Any, task: str, operator: str) -> TaskSetup:
     cfg, controller, camera = base.config, base.controller_config, base.true_camera
-    circle = None
-    if task != TASK1:
-        circle = CircleSetup(
-            circle_t0_s=float(cfg.circle_t0_s),
-            circle_period_s=float(cfg.circle_period_s),
-            circle_radius_px=float(cfg.circle_radius_px),
-        )
-    return EpisodeSetup(
+    setup = TaskSetup(
+        *TASK_ENVS[task],
+        operator=operator,
         image_size_px=(camera.width_px, camera.height_px),
         control_hz=cfg.control_hz,
         K_p=float(np.mean(controller.K_p)),
@@ -235,36 +220,34 @@ def _episode_setup(base: Any, task: str) -> EpisodeSetup:
         L_k=float(controller.L_k),
         camera_distance_m=float(np.linalg.norm(camera.position_m - np.asarray(cfg.target_point_m))),
         fx_px=float(camera.K[0, 0]),
-        circle=circle,
     )
+    if task == TASK1:
+        return setup
+    circle = ("circle_t0_s", "circle_period_s", "circle_radius_px")
+    return TrackSetup(**vars(setup), **{key: float(getattr(cfg, key)) for key in circle})
 
 
-def _summarise(job: Job, traj: Trajectory, env: EstimateLog, setup: EpisodeSetup) -> Task1Summary | Task2Summary:
+def _summarise(job: Job, traj: Trajectory, env: EstimateLog, setup: TaskSetup) -> EpisodeSummary:
     base = env.unwrapped
-    safety = _episode_safety(traj, base.episode_safety())
+    safety = base.episode_safety()
     if job.task != TASK1:
         return task2_summary(traj, safety, base.config.circle_t0_s + base.config.circle_period_s)
+    summary = task1_summary(traj, safety)
     if job.variant != ADAPTIVE:
-        return task1_summary(traj, safety)
+        return summary
     offsets = marker_offset_error_px(traj, base.true_camera, setup.K_p, setup.c_d)
-    return task1_summary(traj, safety, env.adaptation_depth_steps_m(), offsets)
+    return adaptive_task1_summary(summary, traj, env.adaptation_depth_steps_m(), offsets)
 
 
 def run_job(job: Job) -> EpisodeResult:
     """Run one episode and summarise it (keeping the trajectory if ``job.keep``). Top level: picklable."""
     env = _make_env(job)
+    operator = "none" if job.variant == NO_INPUT else "paper"
     try:
-        operator = make_operator("none" if job.variant == NO_INPUT else "paper", env)
-        traj = rollout(env, operator, job.seed, max_steps=job.max_steps)
-        setup = _episode_setup(env.unwrapped, job.task)
+        traj = rollout(env, make_operator(operator, env), job.seed, max_steps=job.max_steps)
+        setup = _task_setup(env.unwrapped, job.task, operator)
         summary = _summarise(job, traj, env, setup)
     finally:
         env.close()
-    return EpisodeResult(
-        job=job,
-        summary=summary,
-        setup=setup,
-        steps=len(traj["t_s"]) - 1,
-        error_px=traj["task_error_px"],
-        trajectory=traj if job.keep else None,
-    )
+    steps = len(traj["t_s"]) - 1
+    return EpisodeResult(job, summary, setup, steps, traj["task_error_px"], traj if job.keep else None)

@@ -11,10 +11,13 @@ from avnsi_gym.control import ControllerConfig
 from avnsi_gym.experiments.reproduce.results import Durations
 from avnsi_gym.operators.scripted import load_paper_profiles
 
-TASK1_ID = "avnsi_gym/NullSpaceReach-v0"
-TASK2_ID = "avnsi_gym/NullSpaceTrack-v0"
-TASK1_SCENARIO = "paper_task1_coworker"
-TASK2_SCENARIO = "paper_task2_toolbox"
+TASK1 = "task1"
+TASK2 = "task2"
+#: task -> (environment id, scenario)
+TASK_ENVS = {
+    TASK1: ("avnsi_gym/NullSpaceReach-v0", "paper_task1_coworker"),
+    TASK2: ("avnsi_gym/NullSpaceTrack-v0", "paper_task2_toolbox"),
+}
 SIM_MODES = ("kinematic", "dynamic")
 #: Task 1 settling times are computed on the first this-many seconds of each run [s]
 STATS_WINDOW_S = 10.0
@@ -30,8 +33,6 @@ QUICK_TASK2_EXTRA_S = 6.0
 #: the depth adaptation gain L_z is scaled by these factors for the sensitivity runs (1 = the main runs)
 SENSITIVITY_L_Z_FACTORS = (0.5, 2.0)
 
-TASK1 = "task1"
-TASK2 = "task2"
 ADAPTIVE = "adaptive"
 NO_ADAPTATION = "no_adaptation"
 #: adaptive, with the ``none`` operator
@@ -59,36 +60,20 @@ class Job:
         return (self.task, self.variant, self.seed)
 
 
-@dataclass(frozen=True)
-class Plan:
-    """The jobs of one ``reproduce`` run and the episode lengths they use."""
-
-    jobs: list[Job]
-    durations: Durations
-
-
 def l_z_variant(L_z: float) -> str:
     """The variant name of a sensitivity run with depth adaptation gain ``L_z``."""
     return f"L_z={L_z:g}"
 
 
-def _task_configs():
-    from avnsi_gym.envs.null_space_env import EnvConfig  # lazily: PyBullet only when a run is planned
-
-    return load_config(EnvConfig, "env", "reach"), load_config(EnvConfig, "env", "track")
-
-
 def _episode_steps(task1_config, task2_config, quick: bool) -> tuple[int, int, int]:
     """Ticks of the Task 1 runs, of the Task 1 statistics window and of the Task 2 runs."""
-    task1_full = gym.spec(TASK1_ID).max_episode_steps
-    task2_full = gym.spec(TASK2_ID).max_episode_steps
-    lap_end_s = task2_config.circle_t0_s + task2_config.circle_period_s
+    task1_steps = gym.spec(TASK_ENVS[TASK1][0]).max_episode_steps
+    task2_steps = gym.spec(TASK_ENVS[TASK2][0]).max_episode_steps
     if quick:
         input_end_s = max(s.end_s for s in load_paper_profiles()["task1"])
-        task1_steps = min(task1_full, int(round((input_end_s + QUICK_TASK1_AFTER_INPUT_S) * task1_config.control_hz)))
-        task2_steps = min(task2_full, int(round((lap_end_s + QUICK_TASK2_EXTRA_S) * task2_config.control_hz)))
-    else:
-        task1_steps, task2_steps = task1_full, task2_full
+        lap_end_s = task2_config.circle_t0_s + task2_config.circle_period_s
+        task1_steps = min(task1_steps, int(round((input_end_s + QUICK_TASK1_AFTER_INPUT_S) * task1_config.control_hz)))
+        task2_steps = min(task2_steps, int(round((lap_end_s + QUICK_TASK2_EXTRA_S) * task2_config.control_hz)))
     stats_steps = min(task1_steps, int(round(STATS_WINDOW_S * task1_config.control_hz)))
     return task1_steps, stats_steps, task2_steps
 
@@ -114,15 +99,14 @@ def _camera_jobs(seed: int, sim_mode: str, steps: tuple[int, int, int], l_z: tup
     return jobs
 
 
-def plan(cameras: int, sim_mode: str, quick: bool) -> Plan:
-    """Every episode of a run over cameras ``0 .. cameras-1`` (see the package docstring) and their lengths."""
-    task1_config, task2_config = _task_configs()
+def plan(cameras: int, sim_mode: str, quick: bool) -> tuple[list[Job], Durations]:
+    """Every episode of a run over cameras ``0 .. cameras-1`` (see the package docstring) and the episodes' lengths."""
+    from avnsi_gym.envs.null_space_env import EnvConfig  # lazily: PyBullet only when a run is planned
+
+    task1_config, task2_config = load_config(EnvConfig, "env", "reach"), load_config(EnvConfig, "env", "track")
     steps = _episode_steps(task1_config, task2_config, quick)
     task1_steps, stats_steps, task2_steps = steps
-    l_z = (
-        load_config(ControllerConfig, "controller", task1_config.controller).L_z,
-        load_config(ControllerConfig, "controller", task2_config.controller).L_z,
-    )
+    l_z = tuple(load_config(ControllerConfig, "controller", c.controller).L_z for c in (task1_config, task2_config))
     jobs = [job for seed in range(cameras) for job in _camera_jobs(seed, sim_mode, steps, l_z)]
     jobs.append(Job(TASK1, NO_INPUT, 0, sim_mode, task1_steps, True))
     durations = Durations(
@@ -132,4 +116,4 @@ def plan(cameras: int, sim_mode: str, quick: bool) -> Plan:
         task2_s=task2_steps / task2_config.control_hz,
         task2_first_lap_end_s=task2_config.circle_t0_s + task2_config.circle_period_s,
     )
-    return Plan(jobs, durations)
+    return jobs, durations

@@ -1,59 +1,31 @@
-"""Typed results of ``reproduce``, from one episode's summary to the whole run, and their results.json form.
+"""Typed results of ``reproduce``, from one episode's summary to the whole run.
 
-Every field name is the key it has in results.json; ``to_json()`` writes nested records whose class lists them in
-``merged`` at the level of their parent (so results.json stays flat where the analysis groups values) and leaves
-out the fields listed in ``optional`` while they are None.
+Every field name is its results.json key and results.json is :func:`dataclasses.asdict` of
+:class:`ReproduceResults`. Wording: "no_adapt" the runs without adaptation, "no_input" adaptive with the
+``none`` operator, IQR = [25 %, 75 %], "after the first lap" t > circle_t0_s + circle_period_s; None: no such
+tick or camera, or a time never reached.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, is_dataclass
-from typing import Any, ClassVar
+from dataclasses import dataclass, field
 
-
-def _plain(value: Any) -> Any:
-    """``value`` with records as their ``to_json()`` and tuples as lists (dicts and lists walked)."""
-    if isinstance(value, Record):
-        return value.to_json()
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
-
-
-class Record:
-    """Base of the result dataclasses: ``to_json()`` gives the dict written to results.json."""
-
-    #: fields holding a record whose keys are written at this level (left out when None)
-    merged: ClassVar[tuple[str, ...]] = ()
-    #: fields left out while they are None
-    optional: ClassVar[tuple[str, ...]] = ()
-
-    def to_json(self) -> dict[str, Any]:
-        """The results.json form: a dict of JSON-ready values (lists, dicts, numbers, strings, None)."""
-        assert is_dataclass(self)
-        out: dict[str, Any] = {}
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in self.merged:
-                part = {} if value is None else value.to_json()
-                clash = set(part) & set(out)
-                if clash:
-                    raise ValueError(f"{type(self).__name__}.{f.name} repeats keys {sorted(clash)}")
-                out.update(part)
-            elif value is not None or f.name not in self.optional:
-                out[f.name] = _plain(value)
-        return out
+#: [25 %, 75 %] quantiles (None: a time never reached)
+Quartiles = tuple[float | None, float | None]
 
 
 # -- one episode -------------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class EpisodeSafety(Record):
-    """Controller and contact counters of one episode."""
+class EpisodeSummary:
+    """What every episode's summary has: start and end depths, length, controller and contact counters."""
 
+    initial_error_px: float
+    depth_hat_initial_m: float
+    depth_hat_final_m: float
+    depth_true_final_m: float
+    episode_s: float
     max_null_space_leak_m_s: float
     saturated_steps: int
     cost_steps: int  #: ticks in collision or inside the safety margin
@@ -64,46 +36,33 @@ class EpisodeSafety(Record):
 
 
 @dataclass(frozen=True)
-class DepthAdaptation(Record):
-    """What the depth adaptation did to z_hat in a Task 1 run (t1: when |e| < 1 px for good)."""
+class Task1Summary(EpisodeSummary):
+    """One Task 1 episode; settling times are on the statistics window (None: did not settle)."""
 
-    #: on ticks where |e| fell before t1, the fraction where the adaptation raised z_hat (None: no such tick)
-    adapt_raises_depth_when_error_falls_fraction: float | None
-    adapt_depth_change_until_t1_m: float  #: net change of z_hat by the adaptation until t1
-    adapt_depth_change_after_t1_m: float  #: total |change| of z_hat by the adaptation after t1
-
-
-@dataclass(frozen=True)
-class Task1Summary(Record):
-    """One Task 1 episode. Settling times are on the statistics window (None: did not settle)."""
-
-    merged: ClassVar[tuple[str, ...]] = ("safety", "depth_adaptation")
-    optional: ClassVar[tuple[str, ...]] = ("marker_offset_error_px",)
-
-    initial_error_px: float
     t5_s: float | None
     t1_s: float | None
     final_error_px: float
     max_error_during_input_px: float | None  #: None: the run has no tick with human input
     input_s: float
     depth_true_initial_m: float
-    depth_true_final_m: float
-    depth_hat_initial_m: float
-    depth_hat_final_m: float
-    episode_s: float
-    safety: EpisodeSafety
-    depth_adaptation: DepthAdaptation | None = None  #: adaptive runs with the paper's operator only
-    #: offset length label ("5cm") -> estimated steady error [px]; adaptive runs with the paper's operator only
-    marker_offset_error_px: dict[str, float] | None = None
 
 
 @dataclass(frozen=True)
-class Task2Summary(Record):
-    """One Task 2 episode; "after the first lap" is t > circle_t0_s + circle_period_s (None: no such tick)."""
+class AdaptiveTask1Summary(Task1Summary):
+    """A Task 1 episode adaptive with the paper's operator: what the adaptation did to z_hat until t1 (when
+    |e| < 1 px for good) and after, and the steady error an unmodelled marker offset would cause."""
 
-    merged: ClassVar[tuple[str, ...]] = ("safety",)
+    #: on ticks where |e| fell before t1, the fraction where the adaptation raised z_hat (None: no such tick)
+    adapt_raises_depth_when_error_falls_fraction: float | None
+    adapt_depth_change_until_t1_m: float  #: net change
+    adapt_depth_change_after_t1_m: float  #: total |change|
+    marker_offset_error_px: dict[str, float]  #: offset length label ("5cm") -> estimated steady error
 
-    initial_error_px: float
+
+@dataclass(frozen=True)
+class Task2Summary(EpisodeSummary):
+    """One Task 2 episode."""
+
     t5_s: float | None
     rms_after_first_lap_px: float | None
     max_after_first_lap_px: float | None
@@ -111,28 +70,15 @@ class Task2Summary(Record):
     rms_after_first_lap_no_input_px: float | None
     #: mean z_hat / z after the first lap (the lag of a proportional loop scales with z / z_hat)
     depth_ratio_after_first_lap: float | None
-    depth_hat_initial_m: float
-    depth_hat_final_m: float
-    depth_true_final_m: float
-    episode_s: float
-    safety: EpisodeSafety
 
 
 @dataclass(frozen=True)
-class CircleSetup(Record):
-    """Task 2's desired circle in the image."""
+class TaskSetup:
+    """The environment, scenario, operator, camera, rate and controller gains an episode ran with."""
 
-    circle_t0_s: float
-    circle_period_s: float
-    circle_radius_px: float
-
-
-@dataclass(frozen=True)
-class EpisodeSetup(Record):
-    """The camera, rate and controller gains an episode ran with."""
-
-    merged: ClassVar[tuple[str, ...]] = ("circle",)
-
+    env_id: str
+    scenario: str
+    operator: str
     image_size_px: tuple[int, int]
     control_hz: float
     K_p: float  #: mean of the diagonal [1/s]
@@ -141,78 +87,32 @@ class EpisodeSetup(Record):
     L_k: float
     camera_distance_m: float  #: from the camera to the aimed-at target point
     fx_px: float
-    circle: CircleSetup | None = None  #: Task 2 only
+
+
+@dataclass(frozen=True)
+class TrackSetup(TaskSetup):
+    """Task 2's setup, with its desired circle in the image."""
+
+    circle_t0_s: float
+    circle_period_s: float
+    circle_radius_px: float
 
 
 # -- statistics over the cameras ---------------------------------------------------------------------------------
-# "no_adapt": the runs without adaptation; "no_input": adaptive with the none operator; IQR = [25 %, 75 %].
 
 
 @dataclass(frozen=True)
-class Task1Convergence(Record):
-    """Task 1 settling with and without adaptation, and the exact-model reference (median start error)."""
-
-    t5_median_s: float | None
-    t5_iqr_s: tuple[float | None, float | None]
-    t5_median_ci_s: list[float] | None
-    t1_median_s: float | None
-    t1_iqr_s: tuple[float | None, float | None]
-    t5_median_no_adapt_s: float | None
-    t5_iqr_no_adapt_s: tuple[float | None, float | None]
-    t1_median_no_adapt_s: float | None
-    t1_iqr_no_adapt_s: tuple[float | None, float | None]
-    not_settled_5px: int
-    not_settled_5px_no_adapt: int
-    not_settled_1px: int
-    not_settled_1px_no_adapt: int
-    adapt_faster_fraction: float
-    adapt_faster_count: int
-    initial_error_median_px: float | None
-    K_p: float
-    exact_model_t5_s: float  #: ln(e0 / 5 px) / K_p
-    exact_model_t1_s: float  #: ln(e0 / 1 px) / K_p
-    camera_distance_median_m: float | None
-
-
-@dataclass(frozen=True)
-class Task1Interaction(Record):
-    """Task 1 error while the human input is active, and what an unmodelled marker offset would add."""
-
-    max_error_during_input_px: float | None
-    median_max_error_during_input_px: float | None
-    max_error_during_input_cameras: int
-    marker_offset_error_median_px: dict[str, float | None]
-    marker_offset_error_max_px: dict[str, float | None]
-    max_null_space_leak_m_s: float | None
-    saturated_cameras: int
-
-
-@dataclass(frozen=True)
-class Task1Depth(Record):
-    """What the depth adaptation did over the cameras (adaptive runs)."""
-
-    adapt_raises_depth_when_error_falls_fraction_min: float | None
-    adapt_depth_change_until_t1_median_m: float | None
-    adapt_depth_change_until_t1_min_m: float
-    adapt_depth_change_after_t1_max_m: float | None
-    depth_hat_approaches_truth_fraction: float
-    depth_hat_approaches_truth_if_started_low_fraction: float | None
-    depth_hat_approaches_truth_if_started_high_fraction: float | None
-    depth_hat_started_low_fraction: float
-
-
-@dataclass(frozen=True)
-class Task1Camera0(Record):
+class Task1Camera0:
     """Camera 0's Task 1 runs (the figures') and the largest |e| difference the human input makes."""
 
-    adaptive: Task1Summary
+    adaptive: AdaptiveTask1Summary
     no_adaptation: Task1Summary
     no_input: Task1Summary
     input_effect_max_px: float
 
 
 @dataclass(frozen=True)
-class Task1CameraRow(Record):
+class Task1CameraRow:
     """One camera's Task 1 numbers."""
 
     seed: int
@@ -228,71 +128,53 @@ class Task1CameraRow(Record):
 
 
 @dataclass(frozen=True)
-class Task1Stats(Record):
+class Task1Stats:
     """Task 1 and its ablation over the cameras (``task1`` of results.json)."""
 
-    merged: ClassVar[tuple[str, ...]] = ("convergence", "interaction", "depth")
-
-    convergence: Task1Convergence
-    interaction: Task1Interaction
-    depth: Task1Depth
+    # settling, with and without adaptation, and the exact-model reference from the median start error
+    t5_median_s: float | None
+    t5_iqr_s: Quartiles
+    t5_median_ci_s: list[float] | None
+    t1_median_s: float | None
+    t1_iqr_s: Quartiles
+    adapt_faster_fraction: float
+    adapt_faster_count: int
+    t5_median_no_adapt_s: float | None
+    t5_iqr_no_adapt_s: Quartiles
+    t1_median_no_adapt_s: float | None
+    t1_iqr_no_adapt_s: Quartiles
+    not_settled_5px: int
+    not_settled_5px_no_adapt: int
+    not_settled_1px: int
+    not_settled_1px_no_adapt: int
+    initial_error_median_px: float | None
+    K_p: float
+    exact_model_t5_s: float  #: ln(e0 / 5 px) / K_p
+    exact_model_t1_s: float  #: ln(e0 / 1 px) / K_p
+    camera_distance_median_m: float | None
+    # the error while the human input is active, and what an unmodelled marker offset would add
+    max_error_during_input_px: float | None
+    median_max_error_during_input_px: float | None
+    max_error_during_input_cameras: int
+    marker_offset_error_median_px: dict[str, float | None]
+    marker_offset_error_max_px: dict[str, float | None]
+    max_null_space_leak_m_s: float | None
+    saturated_cameras: int
+    # what the depth adaptation did (adaptive runs)
+    adapt_raises_depth_when_error_falls_fraction_min: float | None
+    adapt_depth_change_until_t1_median_m: float | None
+    adapt_depth_change_until_t1_min_m: float
+    adapt_depth_change_after_t1_max_m: float | None
+    depth_hat_approaches_truth_fraction: float
+    depth_hat_approaches_truth_if_started_low_fraction: float | None
+    depth_hat_approaches_truth_if_started_high_fraction: float | None
+    depth_hat_started_low_fraction: float
     seed0: Task1Camera0
     per_camera: tuple[Task1CameraRow, ...]
 
 
 @dataclass(frozen=True)
-class Task2Tracking(Record):
-    """Task 2 error after the first lap with and without adaptation (medians over the cameras)."""
-
-    rms_px: float | None
-    rms_no_adapt_px: float | None
-    max_px: float | None
-    max_no_adapt_px: float | None
-    rms_iqr_px: tuple[float | None, float | None]
-    rms_median_ci_px: list[float] | None
-    rms_iqr_no_adapt_px: tuple[float | None, float | None]
-    rms_during_input_px: float | None
-    rms_without_input_px: float | None
-    adapt_lower_rms_fraction: float
-    max_null_space_leak_m_s: float | None
-
-
-@dataclass(frozen=True)
-class Task2Lag(Record):
-    """Task 2's exact-model lag and the depth ratio that scales it."""
-
-    first_lap_end_s: float
-    K_p: float
-    c_d: float
-    target_speed_px_s: float
-    exact_model_lag_px: float  #: v / K_p
-    depth_ratio_median: float | None
-    depth_ratio_median_no_adapt: float | None
-    rms_vs_inverse_depth_ratio_corr: float | None
-
-
-@dataclass(frozen=True)
-class Task2InputEffect(Record):
-    """What the human input changes in Task 2 (adaptive with the paper's input vs the none operator)."""
-
-    rms_no_input_px: float | None
-    max_no_input_px: float | None
-    rms_no_input_same_cameras_px: float | None  #: with the input, over the cameras that have a no-input run
-    no_input_cameras: int
-    input_effect_max_px: float
-    input_effect_median_px: float
-    input_effect_worst_camera: int
-    input_effect_worst_contact_steps: int
-    input_effect_worst_contact_steps_no_input: int
-    input_effect_max_without_contact_px: float | None
-    cameras_with_contact: int  #: of the cameras compared, those in contact in either run
-    contact_cameras_adaptive: int  #: of all cameras, those in contact with the input
-    cost_steps_median: float | None
-    cost_steps_no_input_median: float | None
-
-
-@dataclass(frozen=True)
-class Task2Camera0(Record):
+class Task2Camera0:
     """Camera 0's Task 2 runs (the figures') and how far each joint moved from the run without input [rad]."""
 
     adaptive: Task2Summary
@@ -302,7 +184,7 @@ class Task2Camera0(Record):
 
 
 @dataclass(frozen=True)
-class Task2CameraRow(Record):
+class Task2CameraRow:
     """One camera's Task 2 numbers (the no-input ones None beyond the cameras that have that run)."""
 
     seed: int
@@ -317,50 +199,75 @@ class Task2CameraRow(Record):
 
 
 @dataclass(frozen=True)
-class Task2Stats(Record):
-    """Task 2 over the cameras (``task2`` of results.json)."""
+class Task2Stats:
+    """Task 2 over the cameras (``task2`` of results.json); errors are after the first lap."""
 
-    merged: ClassVar[tuple[str, ...]] = ("tracking", "lag", "input_effect")
-
-    tracking: Task2Tracking
-    lag: Task2Lag
-    input_effect: Task2InputEffect
+    # tracking with and without adaptation (medians over the cameras)
+    rms_px: float | None
+    rms_iqr_px: Quartiles
+    rms_median_ci_px: list[float] | None
+    max_px: float | None
+    depth_ratio_median: float | None
+    adapt_lower_rms_fraction: float
+    rms_no_adapt_px: float | None
+    rms_iqr_no_adapt_px: Quartiles
+    max_no_adapt_px: float | None
+    rms_during_input_px: float | None
+    rms_without_input_px: float | None
+    max_null_space_leak_m_s: float | None
+    # the exact-model lag and the depth ratio that scales it
+    first_lap_end_s: float
+    K_p: float
+    c_d: float
+    target_speed_px_s: float
+    exact_model_lag_px: float  #: v / K_p
+    depth_ratio_median_no_adapt: float | None
+    rms_vs_inverse_depth_ratio_corr: float | None
+    # what the human input changes (adaptive with the paper's input vs the none operator)
+    rms_no_input_px: float | None
+    max_no_input_px: float | None
+    rms_no_input_same_cameras_px: float | None  #: with the input, over the cameras that have a no-input run
+    no_input_cameras: int
+    input_effect_max_px: float
+    input_effect_median_px: float
+    input_effect_worst_camera: int
+    input_effect_worst_contact_steps: int
+    input_effect_worst_contact_steps_no_input: int
+    input_effect_max_without_contact_px: float | None
+    cameras_with_contact: int  #: of the cameras compared, those in contact in either run
+    contact_cameras_adaptive: int  #: of all cameras, those in contact with the input
+    cost_steps_median: float | None
+    cost_steps_no_input_median: float | None
     seed0: Task2Camera0
     per_camera: tuple[Task2CameraRow, ...]
 
 
 @dataclass(frozen=True)
-class LzSensitivityRow(Record):
-    """Task 1 settling and Task 2 lag over the cameras with L_z scaled by ``factor`` (1 = the main runs)."""
+class LzSensitivityRow:
+    """Task 1 settling and Task 2 lag over the cameras with L_z scaled by ``factor`` (1 = the main runs); the
+    ``task1_`` and ``task2_`` keys are those of :class:`Task1Stats` and :class:`Task2Stats` for these runs."""
 
     factor: float
     task1_L_z: float
     task2_L_z: float
     task1_t5_median_s: float | None
-    task1_t5_iqr_s: tuple[float | None, float | None]
+    task1_t5_iqr_s: Quartiles
     task1_t1_median_s: float | None
-    task1_t1_iqr_s: tuple[float | None, float | None]
+    task1_t1_iqr_s: Quartiles
     task1_adapt_faster_fraction: float
     task2_rms_px: float | None
-    task2_rms_iqr_px: tuple[float | None, float | None]
+    task2_rms_iqr_px: Quartiles
     task2_rms_median_ci_px: list[float] | None
     task2_max_px: float | None
     task2_depth_ratio_median: float | None
     task2_adapt_lower_rms_fraction: float
 
 
-@dataclass(frozen=True)
-class Sensitivity(Record):
-    """The gain sensitivity studies, one row per factor (ascending)."""
-
-    L_z: tuple[LzSensitivityRow, ...]
-
-
 # -- the whole run -----------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class Durations(Record):
+class Durations:
     """How long the runs are [s] (``durations_s`` of results.json)."""
 
     task1_adaptive_s: float
@@ -371,28 +278,16 @@ class Durations(Record):
 
 
 @dataclass(frozen=True)
-class TaskSetup(Record):
-    """The environment, scenario and operator of a task, and its camera 0 episode's setup."""
-
-    merged: ClassVar[tuple[str, ...]] = ("episode",)
-
-    env_id: str
-    scenario: str
-    operator: str
-    episode: EpisodeSetup
-
-
-@dataclass(frozen=True)
-class Setup(Record):
-    """Both tasks' setups and the paper's literal (unit-less) L_z = L_k."""
+class Setup:
+    """Both tasks' setups (camera 0's adaptive runs) and the paper's literal (unit-less) L_z = L_k."""
 
     task1: TaskSetup
-    task2: TaskSetup
+    task2: TrackSetup
     paper_literal_L: float
 
 
 @dataclass(frozen=True)
-class PaperClaims(Record):
+class PaperClaims:
     """What the paper states (quoted beside our numbers in report.md)."""
 
     task1_convergence_s: float
@@ -405,7 +300,7 @@ class PaperClaims(Record):
 
 
 @dataclass(frozen=True)
-class FigureInfo(Record):
+class FigureInfo:
     """One written figure: file name (in the output folder), number of axes and title."""
 
     file: str
@@ -414,21 +309,12 @@ class FigureInfo(Record):
 
 
 @dataclass(frozen=True)
-class RunInfo(Record):
-    """How the run went: processes, episodes, control ticks and wall times [s]."""
+class ReproduceResults:
+    """Everything ``reproduce`` computes; :func:`dataclasses.asdict` of it is results.json.
 
-    workers: int
-    episodes: int
-    ticks: int
-    simulation_wall_time_s: float
-    wall_time_s: float
-
-
-@dataclass(frozen=True)
-class ReproduceResults(Record):
-    """Everything ``reproduce`` computes; ``to_json()`` is results.json."""
-
-    merged: ClassVar[tuple[str, ...]] = ("run",)
+    The figures and the run's processes, episodes, control ticks and wall times [s] are set once the figures
+    are drawn and the run is timed.
+    """
 
     sim_mode: str
     cameras: int
@@ -439,6 +325,10 @@ class ReproduceResults(Record):
     paper: PaperClaims
     task1: Task1Stats
     task2: Task2Stats
-    sensitivity: Sensitivity
+    sensitivity: dict[str, tuple[LzSensitivityRow, ...]]  #: gain ("L_z") -> its sensitivity rows, factors ascending
     figures: dict[str, FigureInfo] = field(default_factory=dict)
-    run: RunInfo | None = None  #: set once the figures are drawn and the run is timed
+    workers: int | None = None
+    episodes: int | None = None
+    ticks: int | None = None
+    simulation_wall_time_s: float | None = None
+    wall_time_s: float | None = None

@@ -13,11 +13,10 @@ from tqdm import tqdm
 from avnsi_gym.experiments.executor import default_workers, execute
 from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text
 from avnsi_gym.experiments.reproduce.aggregate import aggregate
-from avnsi_gym.experiments.reproduce.episode import EpisodeResult, run_job
+from avnsi_gym.experiments.reproduce.episode import EpisodeResult, Runs, run_job
 from avnsi_gym.experiments.reproduce.figures import draw_figures
-from avnsi_gym.experiments.reproduce.plan import QUICK_CAMERAS, SIM_MODES, Job, JobKey, plan
+from avnsi_gym.experiments.reproduce.plan import QUICK_CAMERAS, SIM_MODES, Job, plan
 from avnsi_gym.experiments.reproduce.report import render_report
-from avnsi_gym.experiments.reproduce.results import RunInfo
 
 
 def _check_arguments(cameras: Any, sim_mode: str, workers: Any) -> None:
@@ -29,9 +28,9 @@ def _check_arguments(cameras: Any, sim_mode: str, workers: Any) -> None:
         raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
 
 
-def execute_jobs(jobs: list[Job], workers: int, progress: bool) -> dict[JobKey, EpisodeResult]:
+def execute_jobs(jobs: list[Job], workers: int, progress: bool) -> Runs:
     """Run every job (longest first, on ``workers`` processes); raise if any failed."""
-    results: dict[JobKey, EpisodeResult] = {}
+    results: Runs = {}
     desc = f"reproduce: {len(jobs)} episodes"
     with tqdm(total=sum(j.max_steps for j in jobs), desc=desc, unit="tick", disable=not progress) as bar:
 
@@ -66,22 +65,23 @@ def run_reproduce(
     cameras = int(min(cameras, QUICK_CAMERAS) if quick else cameras)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    the_plan = plan(cameras, sim_mode, quick)
-    workers = min(workers or default_workers(), len(the_plan.jobs))
-    runs = execute_jobs(the_plan.jobs, workers, progress)
+    jobs, durations = plan(cameras, sim_mode, quick)
+    workers = min(workers or default_workers(), len(jobs))
+    runs = execute_jobs(jobs, workers, progress)
     simulation_s = time.perf_counter() - start
-
-    results = aggregate(runs, cameras, sim_mode, quick, the_plan.durations)
-    results = dataclasses.replace(results, figures=draw_figures(runs, results, out))
-    run = RunInfo(
+    results = aggregate(runs, cameras, sim_mode, quick, durations)
+    figures = draw_figures(runs, results, out)
+    ticks = int(sum(r.steps for r in runs.values()))
+    results = dataclasses.replace(
+        results,
+        figures=figures,
         workers=workers,
-        episodes=len(the_plan.jobs),
-        ticks=int(sum(r.steps for r in runs.values())),
+        episodes=len(jobs),
+        ticks=ticks,
         simulation_wall_time_s=simulation_s,
         wall_time_s=time.perf_counter() - start,
     )
-    results = dataclasses.replace(results, run=run)
-    as_json = results.to_json()
+    as_json = dataclasses.asdict(results)
     atomic_write_json(out / "results.json", as_json)
     atomic_write_text(out / "report.md", render_report(results))
     return as_json
