@@ -22,7 +22,7 @@ Episodes run in parallel processes (one per core). Outputs in ``out_dir``: PNG f
 and ``report.md`` (every number in it is computed here; the paper's statements are quoted beside them).
 
 Modules: ``plan`` (constants and the job list), ``episode`` (running one job and its summary), ``aggregate``
-(statistics over the cameras), ``results`` (the typed results and their results.json form), ``figures``,
+(statistics over the cameras), ``results`` (the typed results; results.json is their ``asdict``), ``figures``,
 ``report`` (report.md) and ``runner`` (:func:`run_reproduce`).
 """
 

@@ -1,8 +1,6 @@
-"""Statistics over the cameras: from the episodes' results to :class:`ReproduceResults` (without figures).
-
-The ``_task1_*`` and ``_task2_*`` helpers each return a part of the keyword arguments of :class:`Task1Stats` or
-:class:`Task2Stats`; an L_z row repeats two of those parts with the prefixes ``task1_`` and ``task2_``.
-"""
+"""Statistics over the cameras: from the episodes' results to :class:`ReproduceResults` (without figures). The
+``_task1_*`` and ``_task2_*`` helpers each return a part of the keyword arguments of :class:`Task1Stats` or
+:class:`Task2Stats`; an L_z row repeats two of those parts with the prefixes ``task1_`` and ``task2_``."""
 
 from __future__ import annotations
 
@@ -27,7 +25,6 @@ from avnsi_gym.experiments.reproduce.results import (
     AdaptiveTask1Summary,
     Durations,
     LzSensitivityRow,
-    PaperClaims,
     ReproduceResults,
     Setup,
     Task1Camera0,
@@ -49,18 +46,6 @@ from avnsi_gym.experiments.stats import (
     time_or_inf,
 )
 
-#: what the paper states (quoted beside our numbers in report.md)
-PAPER = PaperClaims(
-    task1_convergence_s=1.6,
-    task1_steady_error_bound_px=27.0,
-    control_hz=30.0,
-    ablation="convergence without adaptation is slower",
-    depth="the depth estimate is updated, becomes closer to the actual value, and adaptation stops when the "
-    "position error reaches zero",
-    task2="the error comes mainly from the periodic path following and is independent of the human input",
-    task2_joints="joints 2 to 4 moved in response to the operator",
-)
-
 #: keyword arguments of a statistics dataclass, part of them
 Part = dict[str, Any]
 
@@ -73,13 +58,6 @@ def _max_abs_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Largest |a - b| over the ticks both runs have (per column for 2-D arrays)."""
     n = min(len(a), len(b))
     return np.max(np.abs(a[:n] - b[:n]), axis=0)
-
-
-def _prefixed(prefix: str, part: Part) -> Part:
-    return {prefix + key: value for key, value in part.items()}
-
-
-# -- Task 1 ------------------------------------------------------------------------------------------------------
 
 
 def _settling_times(runs: list[Task1Summary], suffix: str = "") -> Part:
@@ -186,9 +164,6 @@ def task1_stats(runs: Runs, seeds: list[int]) -> Task1Stats:
     )
 
 
-# -- Task 2 ------------------------------------------------------------------------------------------------------
-
-
 def _task2_tracking(adaptive: list[Task2Summary], fixed: list[Task2Summary]) -> Part:
     """RMS (median, IQR, CI of the median) and max after the first lap, the depth ratio and the fraction of cameras
     where adaptation lowers the RMS."""
@@ -287,9 +262,6 @@ def task2_stats(runs: Runs, seeds: list[int]) -> Task2Stats:
     )
 
 
-# -- sensitivity and the whole run -------------------------------------------------------------------------------
-
-
 def _l_z_row(runs: Runs, seeds: list[int], factor: float) -> LzSensitivityRow:
     """The row of one L_z factor: factor 1 is the main adaptive runs, compared with the same runs without."""
     task1_l_z, task2_l_z = (factor * runs[(task, ADAPTIVE, 0)].setup.L_z for task in (TASK1, TASK2))
@@ -299,19 +271,15 @@ def _l_z_row(runs: Runs, seeds: list[int], factor: float) -> LzSensitivityRow:
         factor=factor,
         task1_L_z=task1_l_z,
         task2_L_z=task2_l_z,
-        **_prefixed("task1_", _task1_settling(task1, _summaries(runs, TASK1, NO_ADAPTATION, seeds))),
-        **_prefixed("task2_", _task2_tracking(task2, _summaries(runs, TASK2, NO_ADAPTATION, seeds))),
+        **{f"task1_{k}": v for k, v in _task1_settling(task1, _summaries(runs, TASK1, NO_ADAPTATION, seeds)).items()},
+        **{f"task2_{k}": v for k, v in _task2_tracking(task2, _summaries(runs, TASK2, NO_ADAPTATION, seeds)).items()},
     )
 
 
 def aggregate(runs: Runs, cameras: int, sim_mode: str, quick: bool, durations: Durations) -> ReproduceResults:
     """Every statistic of the run over cameras ``0 .. cameras-1`` (no figures, no run info yet)."""
     seeds = list(range(cameras))
-    setup = Setup(
-        task1=runs[(TASK1, ADAPTIVE, 0)].setup,
-        task2=runs[(TASK2, ADAPTIVE, 0)].setup,
-        paper_literal_L=float(load_config(ControllerConfig, "controller", "paper_literal").L_z),
-    )
+    paper_literal_L = float(load_config(ControllerConfig, "controller", "paper_literal").L_z)
     factors = sorted((1.0, *SENSITIVITY_L_Z_FACTORS))
     return ReproduceResults(
         sim_mode=sim_mode,
@@ -319,8 +287,7 @@ def aggregate(runs: Runs, cameras: int, sim_mode: str, quick: bool, durations: D
         seeds=tuple(seeds),
         quick=quick,
         durations_s=durations,
-        setup=setup,
-        paper=PAPER,
+        setup=Setup(runs[(TASK1, ADAPTIVE, 0)].setup, runs[(TASK2, ADAPTIVE, 0)].setup, paper_literal_L),
         task1=task1_stats(runs, seeds),
         task2=task2_stats(runs, seeds),
         sensitivity={"L_z": tuple(_l_z_row(runs, seeds, factor) for factor in factors)},

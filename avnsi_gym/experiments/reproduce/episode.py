@@ -1,4 +1,4 @@
-"""Running one ``reproduce`` job: the environment, the estimate log and the episode's summary."""
+"""Running one ``reproduce`` job: the environment, the log of the depth estimate and the episode's summary."""
 
 from __future__ import annotations
 
@@ -20,7 +20,6 @@ from avnsi_gym.experiments.reproduce.plan import (
 )
 from avnsi_gym.experiments.reproduce.results import (
     AdaptiveTask1Summary,
-    EpisodeSummary,
     Task1Summary,
     Task2Summary,
     TaskSetup,
@@ -40,46 +39,14 @@ ACTIVE_EPS = 1e-9
 class EpisodeResult:
     """What a worker returns for one job."""
 
-    job: Job
     summary: Task1Summary | Task2Summary
     setup: TaskSetup
-    steps: int
-    error_px: np.ndarray  #: |e| per tick
+    error_px: np.ndarray  #: |e| per tick (index 0 = after reset)
     trajectory: Trajectory | None  #: the whole recording if ``job.keep``
 
 
 #: the results of a run's jobs, by job key
 Runs = dict[JobKey, EpisodeResult]
-
-
-class EstimateLog(gym.Wrapper):
-    """Records the depth parameters theta_z_hat and the feature point r after reset and after every step."""
-
-    def reset(self, **kwargs):
-        out = self.env.reset(**kwargs)
-        self.theta_z: list[np.ndarray] = []
-        self.r: list[np.ndarray] = []
-        self._record()
-        return out
-
-    def step(self, action):
-        out = self.env.step(action)
-        self._record()
-        return out
-
-    def _record(self) -> None:
-        base = self.env.unwrapped
-        self.theta_z.append(np.array(base.controller.theta_z_hat, dtype=float))
-        self.r.append(np.array(base.feature_position_m(), dtype=float))
-
-    def adaptation_depth_steps_m(self) -> np.ndarray:
-        """Per tick k >= 1, the change of z_hat the adaptation itself caused: (theta_k - theta_{k-1}) . [r_{k-1}; 1].
-
-        (z_hat also changes because r moves at fixed theta; that part is not the adaptation.)
-        """
-        theta = np.asarray(self.theta_z)
-        phi = np.hstack([np.asarray(self.r), np.ones((len(self.r), 1))])
-        return np.einsum("ij,ij->i", theta[1:] - theta[:-1], phi[:-1])
 
 
 def _input_active(traj: Trajectory) -> np.ndarray:
@@ -97,8 +64,7 @@ def _marker_offset_error_at_tick(q: np.ndarray, d: np.ndarray, camera: Any, k_p:
     for length in MARKER_OFFSETS_M:
         for axis in range(3):
             o = length * R6[:, axis]
-            x = camera.project(r + o)
-            J_s = camera.P[:2, :3] - np.outer(x, camera.P[2, :3])
+            J_s = camera.P[:2, :3] - np.outer(camera.project(r + o), camera.P[2, :3])
             errors.append(float(np.linalg.norm(J_s @ np.cross(w, o)) / float(camera.depth(r + o)) / k_p))
     return errors
 
@@ -123,12 +89,12 @@ def marker_offset_error_px(traj: Trajectory, camera: Any, k_p: float, c_d: float
 
 def _summary_fields(traj: Trajectory, safety: dict[str, Any]) -> dict[str, Any]:
     """The :class:`EpisodeSummary` fields of an episode (``safety``: the env's ``episode_safety()``)."""
-    err, z_hat, z = traj["task_error_px"], traj["depth_hat_m"], traj["depth_true_m"]
+    err, z_hat = traj["task_error_px"], traj["depth_hat_m"]
     return dict(
         initial_error_px=float(err[0]),
         depth_hat_initial_m=float(z_hat[0]),
         depth_hat_final_m=float(z_hat[-1]),
-        depth_true_final_m=float(z[-1]),
+        depth_true_final_m=float(traj["depth_true_m"][-1]),
         episode_s=float(traj["t_s"][-1]),
         max_null_space_leak_m_s=float(traj["null_space_leak"].max()),
         saturated_steps=int(traj["saturated"].sum()),
@@ -157,18 +123,17 @@ def task1_summary(traj: Trajectory, safety: dict[str, Any]) -> Task1Summary:
 def adaptive_task1_summary(
     summary: Task1Summary, traj: Trajectory, depth_steps_m: np.ndarray, marker_offsets_px: dict[str, float]
 ) -> AdaptiveTask1Summary:
-    """``summary`` with what the depth adaptation did (``depth_steps_m``: :meth:`EstimateLog.adaptation_depth_steps_m`)
-    and the marker offset estimate (:func:`marker_offset_error_px`)."""
+    """``summary`` with what the adaptation did to z_hat (``depth_steps_m``: per tick, see :func:`_run_logged`) and
+    the marker offset estimate (:func:`marker_offset_error_px`)."""
     t, err = traj["t_s"], traj["task_error_px"]
     t1_index = int(np.searchsorted(t, summary.t1_s)) if summary.t1_s is not None else len(t) - 1
     falling = err[1 : t1_index + 1] < err[:t1_index]  # tick k: |e_k| < |e_{k-1}|
     steps = depth_steps_m[:t1_index]
+    # the law's z_hat' ~ -(x_dot . e) > 0 while the error falls: does the adaptation only raise z_hat?
+    raises = float(np.mean(steps[falling] >= -1e-12)) if falling.any() else None
     return AdaptiveTask1Summary(
         **vars(summary),
-        # the law's z_hat' ~ -(x_dot . e) > 0 while the error falls: does the adaptation only raise z_hat?
-        adapt_raises_depth_when_error_falls_fraction=float(np.mean(steps[falling] >= -1e-12))
-        if falling.any()
-        else None,
+        adapt_raises_depth_when_error_falls_fraction=raises,
         adapt_depth_change_until_t1_m=float(steps.sum()),
         adapt_depth_change_after_t1_m=float(np.abs(depth_steps_m[t1_index:]).sum()),
         marker_offset_error_px=marker_offsets_px,
@@ -184,6 +149,7 @@ def task2_summary(traj: Trajectory, safety: dict[str, Any], lap_end_s: float) ->
     def rms(mask):
         return float(np.sqrt(np.mean(err[mask] ** 2))) if mask.any() else None
 
+    ratio = float(np.mean(traj["depth_hat_m"][after] / traj["depth_true_m"][after])) if after.any() else None
     return Task2Summary(
         **_summary_fields(traj, safety),
         t5_s=settling_time_s(t, err, 5.0),
@@ -191,20 +157,8 @@ def task2_summary(traj: Trajectory, safety: dict[str, Any], lap_end_s: float) ->
         max_after_first_lap_px=float(err[after].max()) if after.any() else None,
         rms_after_first_lap_input_px=rms(after & active),
         rms_after_first_lap_no_input_px=rms(after & ~active),
-        depth_ratio_after_first_lap=float(np.mean(traj["depth_hat_m"][after] / traj["depth_true_m"][after]))
-        if after.any()
-        else None,
+        depth_ratio_after_first_lap=ratio,
     )
-
-
-def _make_env(job: Job) -> EstimateLog:
-    env_id, scenario = TASK_ENVS[job.task]
-    kwargs: dict[str, Any] = {"scenario": scenario, "sim_mode": job.sim_mode}
-    if job.variant == NO_ADAPTATION:
-        kwargs["adaptation"] = False
-    if job.L_z is not None:
-        kwargs["controller_overrides"] = {"L_z": job.L_z}
-    return EstimateLog(gym.make(env_id, **kwargs))
 
 
 def _task_setup(base: Any, task: str, operator: str) -> TaskSetup:
@@ -227,27 +181,41 @@ def _task_setup(base: Any, task: str, operator: str) -> TaskSetup:
     return TrackSetup(**vars(setup), **{key: float(getattr(cfg, key)) for key in circle})
 
 
-def _summarise(job: Job, traj: Trajectory, env: EstimateLog, setup: TaskSetup) -> EpisodeSummary:
-    base = env.unwrapped
-    safety = base.episode_safety()
-    if job.task != TASK1:
-        return task2_summary(traj, safety, base.config.circle_t0_s + base.config.circle_period_s)
-    summary = task1_summary(traj, safety)
-    if job.variant != ADAPTIVE:
-        return summary
-    offsets = marker_offset_error_px(traj, base.true_camera, setup.K_p, setup.c_d)
-    return adaptive_task1_summary(summary, traj, env.adaptation_depth_steps_m(), offsets)
+def _run_logged(env: Any, job: Job, operator: str) -> tuple[Trajectory, np.ndarray]:
+    """The episode's recording and, per tick k >= 1, the change of z_hat the adaptation itself caused:
+    (theta_k - theta_{k-1}) . [r_{k-1}; 1] with theta the depth parameters theta_z_hat and r the feature point
+    (z_hat also changes because r moves at fixed theta; that part is not the adaptation)."""
+    base, theta, r = env.unwrapped, [], []
+
+    def log(_step: int, _info: dict[str, Any]) -> None:  # after the reset and after every step
+        theta.append(np.array(base.controller.theta_z_hat, dtype=float))
+        r.append(np.array(base.feature_position_m(), dtype=float))
+
+    traj = rollout(env, make_operator(operator, env), job.seed, max_steps=job.max_steps, on_step=log)
+    phi = np.hstack([np.asarray(r), np.ones((len(r), 1))])
+    return traj, np.einsum("ij,ij->i", np.diff(np.asarray(theta), axis=0), phi[:-1])
 
 
 def run_job(job: Job) -> EpisodeResult:
     """Run one episode and summarise it (keeping the trajectory if ``job.keep``). Top level: picklable."""
-    env = _make_env(job)
-    operator = "none" if job.variant == NO_INPUT else "paper"
+    env_id, scenario = TASK_ENVS[job.task]
+    kwargs: dict[str, Any] = {"scenario": scenario, "sim_mode": job.sim_mode}
+    if job.variant == NO_ADAPTATION:
+        kwargs["adaptation"] = False
+    if job.L_z is not None:
+        kwargs["controller_overrides"] = {"L_z": job.L_z}
+    env, operator = gym.make(env_id, **kwargs), "none" if job.variant == NO_INPUT else "paper"
     try:
-        traj = rollout(env, make_operator(operator, env), job.seed, max_steps=job.max_steps)
-        setup = _task_setup(env.unwrapped, job.task, operator)
-        summary = _summarise(job, traj, env, setup)
+        traj, depth_steps_m = _run_logged(env, job, operator)
+        base = env.unwrapped
+        setup, safety = _task_setup(base, job.task, operator), base.episode_safety()
+        if job.task != TASK1:
+            summary = task2_summary(traj, safety, base.config.circle_t0_s + base.config.circle_period_s)
+        elif job.variant == ADAPTIVE:
+            offsets = marker_offset_error_px(traj, base.true_camera, setup.K_p, setup.c_d)
+            summary = adaptive_task1_summary(task1_summary(traj, safety), traj, depth_steps_m, offsets)
+        else:
+            summary = task1_summary(traj, safety)
     finally:
         env.close()
-    steps = len(traj["t_s"]) - 1
-    return EpisodeResult(job, summary, setup, steps, traj["task_error_px"], traj if job.keep else None)
+    return EpisodeResult(summary, setup, traj["task_error_px"], traj if job.keep else None)

@@ -1,20 +1,15 @@
-"""Typed results of ``reproduce``, from one episode's summary to the whole run.
-
-Every field name is its results.json key and results.json is :func:`dataclasses.asdict` of
-:class:`ReproduceResults`. Wording: "no_adapt" the runs without adaptation, "no_input" adaptive with the
-``none`` operator, IQR = [25 %, 75 %], "after the first lap" t > circle_t0_s + circle_period_s; None: no such
-tick or camera, or a time never reached.
-"""
+"""Typed results of ``reproduce``, from one episode's summary to the whole run: each field name is its results.json
+key and results.json is :func:`dataclasses.asdict` of :class:`ReproduceResults`. "no_adapt": the runs without
+adaptation; "no_input": adaptive with the ``none`` operator; "after the first lap": t > circle_t0_s + circle_period_s;
+None: no such tick or camera, or a time never reached."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar
 
 #: [25 %, 75 %] quantiles (None: a time never reached)
 Quartiles = tuple[float | None, float | None]
-
-
-# -- one episode -------------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -72,6 +67,10 @@ class Task2Summary(EpisodeSummary):
     depth_ratio_after_first_lap: float | None
 
 
+#: the summary type of one task's episodes
+Summary = TypeVar("Summary", bound=EpisodeSummary)
+
+
 @dataclass(frozen=True)
 class TaskSetup:
     """The environment, scenario, operator, camera, rate and controller gains an episode ran with."""
@@ -98,16 +97,20 @@ class TrackSetup(TaskSetup):
     circle_radius_px: float
 
 
-# -- statistics over the cameras ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Camera0Runs(Generic[Summary]):
+    """Camera 0's runs of a task (the figures'): adaptive, without adaptation and adaptive without human input."""
+
+    adaptive: Summary
+    no_adaptation: Summary
+    no_input: Summary
 
 
 @dataclass(frozen=True)
-class Task1Camera0:
-    """Camera 0's Task 1 runs (the figures') and the largest |e| difference the human input makes."""
+class Task1Camera0(Camera0Runs[Task1Summary]):
+    """Camera 0's Task 1 runs (the adaptive one an :class:`AdaptiveTask1Summary`) and the largest |e| difference
+    the human input makes."""
 
-    adaptive: AdaptiveTask1Summary
-    no_adaptation: Task1Summary
-    no_input: Task1Summary
     input_effect_max_px: float
 
 
@@ -174,12 +177,9 @@ class Task1Stats:
 
 
 @dataclass(frozen=True)
-class Task2Camera0:
-    """Camera 0's Task 2 runs (the figures') and how far each joint moved from the run without input [rad]."""
+class Task2Camera0(Camera0Runs[Task2Summary]):
+    """Camera 0's Task 2 runs and how far each joint moved from the run without input [rad]."""
 
-    adaptive: Task2Summary
-    no_adaptation: Task2Summary
-    no_input: Task2Summary
     joint_deviation_from_no_input_rad: tuple[float, ...]
 
 
@@ -263,9 +263,6 @@ class LzSensitivityRow:
     task2_adapt_lower_rms_fraction: float
 
 
-# -- the whole run -----------------------------------------------------------------------------------------------
-
-
 @dataclass(frozen=True)
 class Durations:
     """How long the runs are [s] (``durations_s`` of results.json)."""
@@ -290,13 +287,16 @@ class Setup:
 class PaperClaims:
     """What the paper states (quoted beside our numbers in report.md)."""
 
-    task1_convergence_s: float
-    task1_steady_error_bound_px: float
-    control_hz: float
-    ablation: str
-    depth: str
-    task2: str
-    task2_joints: str
+    task1_convergence_s: float = 1.6
+    task1_steady_error_bound_px: float = 27.0
+    control_hz: float = 30.0
+    ablation: str = "convergence without adaptation is slower"
+    depth: str = (
+        "the depth estimate is updated, becomes closer to the actual value, and adaptation stops when the position "
+        "error reaches zero"
+    )
+    task2: str = "the error comes mainly from the periodic path following and is independent of the human input"
+    task2_joints: str = "joints 2 to 4 moved in response to the operator"
 
 
 @dataclass(frozen=True)
@@ -310,11 +310,8 @@ class FigureInfo:
 
 @dataclass(frozen=True)
 class ReproduceResults:
-    """Everything ``reproduce`` computes; :func:`dataclasses.asdict` of it is results.json.
-
-    The figures and the run's processes, episodes, control ticks and wall times [s] are set once the figures
-    are drawn and the run is timed.
-    """
+    """Everything ``reproduce`` computes. The figures and the run's processes, episodes, control ticks and wall times
+    [s] are set once the figures are drawn and the run is timed."""
 
     sim_mode: str
     cameras: int
@@ -322,10 +319,10 @@ class ReproduceResults:
     quick: bool
     durations_s: Durations
     setup: Setup
-    paper: PaperClaims
     task1: Task1Stats
     task2: Task2Stats
     sensitivity: dict[str, tuple[LzSensitivityRow, ...]]  #: gain ("L_z") -> its sensitivity rows, factors ascending
+    paper: PaperClaims = PaperClaims()
     figures: dict[str, FigureInfo] = field(default_factory=dict)
     workers: int | None = None
     episodes: int | None = None

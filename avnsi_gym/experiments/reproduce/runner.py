@@ -11,7 +11,7 @@ import numpy as np
 from tqdm import tqdm
 
 from avnsi_gym.experiments.executor import default_workers, execute
-from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text
+from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text, jsonable
 from avnsi_gym.experiments.reproduce.aggregate import aggregate
 from avnsi_gym.experiments.reproduce.episode import EpisodeResult, Runs, run_job
 from avnsi_gym.experiments.reproduce.figures import draw_figures
@@ -58,7 +58,7 @@ def run_reproduce(
     ``quick``: at most ``QUICK_CAMERAS`` cameras and shortened episodes (Task 1 until just after the
     operator's input, Task 2 one lap plus a few seconds). ``workers``: processes (default: one per core;
     1 runs everything in this process). Writes PNG figures, ``results.json`` and ``report.md`` into
-    ``out_dir`` and returns the results (the content of results.json).
+    ``out_dir`` and returns the content of results.json.
     """
     _check_arguments(cameras, sim_mode, workers)
     start = time.perf_counter()
@@ -71,7 +71,7 @@ def run_reproduce(
     simulation_s = time.perf_counter() - start
     results = aggregate(runs, cameras, sim_mode, quick, durations)
     figures = draw_figures(runs, results, out)
-    ticks = int(sum(r.steps for r in runs.values()))
+    ticks = int(sum(len(r.error_px) - 1 for r in runs.values()))
     results = dataclasses.replace(
         results,
         figures=figures,
@@ -81,7 +81,7 @@ def run_reproduce(
         simulation_wall_time_s=simulation_s,
         wall_time_s=time.perf_counter() - start,
     )
-    as_json = dataclasses.asdict(results)
+    as_json = jsonable(dataclasses.asdict(results))
     atomic_write_json(out / "results.json", as_json)
     atomic_write_text(out / "report.md", render_report(results))
     return as_json
