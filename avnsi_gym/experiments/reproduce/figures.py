@@ -46,11 +46,14 @@ def _error_and_image_figures(
 def _task1_figures(runs: Runs, results: ReproduceResults, out: Path) -> dict[str, Path]:
     per_camera, window_s = results.task1.per_camera, results.durations_s.task1_stats_window_s
     settling = {
-        f"|e| < {px} px": {
-            "with adaptation": [getattr(p, f"t{px}_s") for p in per_camera],
-            "without": [getattr(p, f"t{px}_no_adapt_s") for p in per_camera],
-        }
-        for px in (5, 1)
+        "|e| < 5 px": {
+            "with adaptation": [p.t5_s for p in per_camera],
+            "without": [p.t5_no_adapt_s for p in per_camera],
+        },
+        "|e| < 1 px": {
+            "with adaptation": [p.t1_s for p in per_camera],
+            "without": [p.t1_no_adapt_s for p in per_camera],
+        },
     }
     fixed = runs[(TASK1, NO_ADAPTATION, 0)].trajectory
     return {
