@@ -1,12 +1,8 @@
-"""Atomic result writing, the one place for it: every result file is written to a temporary file beside its
-target, fsync'd, then renamed over the target (``os.replace``), so a reader sees the old file or the new one,
-never half of one, and a failed or killed writer leaves no temporary file behind.
-
-* :func:`atomic_write` (``write(fh)`` into a binary file), :func:`atomic_write_text`, :func:`atomic_write_json`,
-  :func:`atomic_savefig`: one-shot writers.
-* :func:`atomic_path`: a context manager yielding the temporary path, for writers that want a file name
-  (stable-baselines3's ``save``, imageio).
-* :class:`TempBeside`: the temporary file itself, for writers that fill it over many calls (the video recorder).
+"""Atomic result writing, the one place for it: a result file is written to a temporary file beside its target,
+fsync'd and renamed over the target, so a reader sees the old file or the new one, never half of one, and a failed
+or killed writer leaves no temporary file behind. :func:`atomic_write` and its ``_text`` / ``_json`` / ``savefig``
+forms write at once; :func:`atomic_path` yields a temporary path (for writers that want a file name);
+:class:`TempBeside` is the temporary file itself (for writers that fill it over many calls).
 """
 
 from __future__ import annotations
@@ -24,14 +20,18 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
+def _fsync(path: str | Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 def fsync_dir(path: str | Path) -> None:
     """fsync a folder (a new or renamed entry survives a crash); a no-op where folders cannot be opened."""
     with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        _fsync(path)
 
 
 class TempBeside:
@@ -53,11 +53,7 @@ class TempBeside:
 
     def commit(self) -> Path:
         """fsync the temporary file and rename it over the target; returns the target."""
-        fd = os.open(self.path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        _fsync(self.path)
         os.replace(self.path, self.target)
         fsync_dir(self.target.parent)
         return self.target

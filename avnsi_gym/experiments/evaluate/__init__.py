@@ -45,15 +45,13 @@ process). ``ray`` (``pip install "avnsi-gym[ray]"``): one Ray task per episode, 
 instance with ``workers`` CPUs; an already initialised Ray connection is used as it is. The rows are
 the same as with ``local``.
 
-The parts: ``grid`` (scenario entries, operator checks, the ``Unit`` / ``Job`` types, ``episode_seed``),
-``episode`` (``run_job``: one episode), ``log`` (``EpisodeLog``: ``episodes.csv``, resume, the folder lock;
-``read_episodes``), ``arguments`` (``evaluation.json``), ``summary`` (typed ``SummaryRow``, ``summary.csv``,
-``summary.md``), ``figures``, and ``runner`` (``run_evaluation``, which puts them together).
+The parts: ``grid`` (scenario entries, operator checks, the ``Unit`` / ``Job`` types, ``episode_seed``,
+``run_job``: one episode), ``log`` (the file names; ``EpisodeLog``: ``episodes.csv``, resume, the folder lock;
+``read_episodes``), ``arguments`` (the checked ``Settings``, ``evaluation.json``), ``summary`` (typed ``SummaryRow``,
+``summary.csv``, ``summary.md``), ``figures``, and ``runner`` (``run_evaluation``, which puts them together).
 """
 
 from avnsi_gym.experiments.evaluate.arguments import FORMAT_VERSION
-from avnsi_gym.experiments.evaluate.episode import run_job
-from avnsi_gym.experiments.evaluate.files import DEFAULT_OUT_DIR, FILES, LOCK_FILE
 from avnsi_gym.experiments.evaluate.grid import (
     DEFAULT_ENV_ID,
     FIXED_SPLIT,
@@ -64,14 +62,23 @@ from avnsi_gym.experiments.evaluate.grid import (
     Job,
     Unit,
     episode_seed,
-    parse_operator_args,
     resolve_scenarios,
+    run_job,
 )
-from avnsi_gym.experiments.evaluate.log import KEY_COLUMNS, META_COLUMNS, EpisodeLog, read_episodes
+from avnsi_gym.experiments.evaluate.log import (
+    DEFAULT_OUT_DIR,
+    FILES,
+    KEY_COLUMNS,
+    LOCK_FILE,
+    META_COLUMNS,
+    EpisodeLog,
+    read_episodes,
+)
 from avnsi_gym.experiments.evaluate.runner import run_evaluation
 from avnsi_gym.experiments.evaluate.summary import METRICS, MetricSummary, SummaryRow, format_table
 from avnsi_gym.experiments.executor import BACKENDS, MissingDependencyError
 from avnsi_gym.experiments.stats import bootstrap_ci
+from avnsi_gym.operators.base import parse_operator_args
 
 __all__ = [
     "BACKENDS",

@@ -1,44 +1,82 @@
-"""``evaluation.json``: the arguments of the runs in a folder, checked when a run resumes there."""
+"""The arguments of a run: its checked scalar settings, and ``evaluation.json`` (the arguments of the runs in a
+folder, checked when a run resumes there)."""
 
 from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from avnsi_gym.experiments.evaluate.files import FILES
-from avnsi_gym.experiments.evaluate.grid import Unit
-from avnsi_gym.experiments.executor import one_line
+import numpy as np
+
+from avnsi_gym.experiments.evaluate.grid import DEFAULT_ENV_ID, SIM_MODES, TRACK_ENV_ID, Unit
+from avnsi_gym.experiments.evaluate.log import FILES
+from avnsi_gym.experiments.executor import BACKENDS, one_line
 
 FORMAT_VERSION = 1
 #: arguments a resumed run must share with the folder's earlier runs
 _FIXED_KEYS = ("env_id", "seed", "sim_mode", "max_steps")
 
 
+def _check_int(name: str, v: Any, minimum: int = 1, allow_none: bool = False) -> None:
+    if v is None and allow_none:
+        return
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
+        kind = "positive" if minimum else "non-negative"
+        raise ValueError(f"{name} must be a {kind} integer{' or None' if allow_none else ''}, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The scalar arguments of ``run_evaluation``, checked when made (ValueError on a bad one or an unregistered env,
+    before anything is built); ``seed`` and ``episodes`` become ``int``."""
+
+    env_id: str
+    episodes: int
+    seed: int
+    workers: int
+    sim_mode: str
+    backend: str
+    address: str | None
+    max_steps: int | None
+
+    def __post_init__(self) -> None:
+        import gymnasium as gym
+
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown backend {self.backend!r}; available: {', '.join(BACKENDS)}")
+        if self.sim_mode not in SIM_MODES:
+            raise ValueError(f"unknown sim_mode {self.sim_mode!r}; available: {', '.join(SIM_MODES)}")
+        _check_int("episodes", self.episodes)
+        _check_int("workers", self.workers)
+        _check_int("max_steps", self.max_steps, allow_none=True)
+        _check_int("seed", self.seed, minimum=0)
+        if self.address is not None and self.backend != "ray":
+            raise ValueError('address is for backend="ray"')
+        try:
+            gym.spec(self.env_id)
+        except Exception:  # gymnasium raises its own error types
+            raise ValueError(
+                f"unknown env {self.env_id!r}; avnsi-gym registers {DEFAULT_ENV_ID}, {TRACK_ENV_ID}"
+            ) from None
+        object.__setattr__(self, "seed", int(self.seed))  # frozen: set once, here
+        object.__setattr__(self, "episodes", int(self.episodes))
+
+
 def evaluation_arguments(
-    env_id: str,
-    seed: int,
-    sim_mode: str,
-    max_steps: int | None,
-    operators: list[str],
-    operator_kwargs: dict[str, dict],
-    scenarios: Sequence[str],
-    units: list[Unit],
-    episodes: int,
+    run: Settings, operators: list[str], operator_kwargs: dict[str, dict], scenarios: Sequence[str], units: list[Unit]
 ) -> dict[str, Any]:
     """The record of one call, as stored in ``evaluation.json``."""
     return {
         "format": FORMAT_VERSION,
-        "env_id": env_id,
-        "seed": seed,
-        "sim_mode": sim_mode,
-        "max_steps": max_steps,
+        **{k: getattr(run, k) for k in _FIXED_KEYS},
         "operators": operators,
         "operator_kwargs": operator_kwargs,
         "scenarios": list(dict.fromkeys(scenarios)),
         "scenario_files": {u.label: u.sha256 for u in units if u.sha256},
-        "episodes": episodes,
+        "episodes": run.episodes,
     }
 
 
@@ -53,34 +91,33 @@ def _read(path: Path) -> dict[str, Any]:
 
 
 def _check_resumable(old: dict[str, Any], args: dict[str, Any], folder: Path) -> None:
-    for key in _FIXED_KEYS:
-        if old.get(key) != args[key]:
-            raise ValueError(
-                f"cannot resume into {folder}: it was made with {key}={old.get(key)!r}, this run has "
-                f"{key}={args[key]!r}; use another out_dir"
-            )
-    old_kwargs = old.get("operator_kwargs", {})
-    for op in args["operators"]:
-        if op in old.get("operators", []) and old_kwargs.get(op, {}) != args["operator_kwargs"].get(op, {}):
-            raise ValueError(
-                f"cannot resume into {folder}: operator {op!r} was run with {old_kwargs.get(op, {})}, this run "
-                f"has {args['operator_kwargs'].get(op, {})}; use another out_dir"
-            )
+    problems = [
+        f"it was made with {k}={old.get(k)!r}, this run has {k}={args[k]!r}"
+        for k in _FIXED_KEYS
+        if old.get(k) != args[k]
+    ]
+    old_kwargs, kwargs = old.get("operator_kwargs", {}), args["operator_kwargs"]
+    problems += [
+        f"operator {op!r} was run with {old_kwargs.get(op, {})}, this run has {kwargs.get(op, {})}"
+        for op in args["operators"]
+        if op in old.get("operators", []) and old_kwargs.get(op, {}) != kwargs.get(op, {})
+    ]
     old_files = old.get("scenario_files", {})
-    for label, digest in args["scenario_files"].items():
-        if label in old_files and old_files[label] != digest:
-            raise ValueError(
-                f"cannot resume into {folder}: scenario file {label!r} changed since it was run; use another out_dir"
-            )
+    problems += [
+        f"scenario file {label!r} changed since it was run"
+        for label, digest in args["scenario_files"].items()
+        if label in old_files and old_files[label] != digest
+    ]
+    if problems:
+        raise ValueError(f"cannot resume into {folder}: {problems[0]}; use another out_dir")
 
 
 def _merge(old: dict[str, Any], args: dict[str, Any]) -> dict[str, Any]:
-    merged = dict(args)
-    merged["operators"] = list(dict.fromkeys([*old.get("operators", []), *args["operators"]]))
-    merged["scenarios"] = list(dict.fromkeys([*old.get("scenarios", []), *args["scenarios"]]))
-    merged["episodes"] = max(int(old.get("episodes", 0)), args["episodes"])
-    merged["operator_kwargs"] = {**old.get("operator_kwargs", {}), **args["operator_kwargs"]}
-    merged["scenario_files"] = {**old.get("scenario_files", {}), **args["scenario_files"]}
+    merged = {**args, "episodes": max(int(old.get("episodes", 0)), args["episodes"])}
+    for k in ("operators", "scenarios"):
+        merged[k] = list(dict.fromkeys([*old.get(k, []), *args[k]]))
+    for k in ("operator_kwargs", "scenario_files"):
+        merged[k] = {**old.get(k, {}), **args[k]}
     return merged
 
 

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from avnsi_gym.experiments.evaluate.files import FILES
 from avnsi_gym.experiments.evaluate.grid import FIXED_SPLIT, SPLIT_PREFIX, Unit
+from avnsi_gym.experiments.evaluate.log import FILES
 from avnsi_gym.experiments.evaluate.summary import Cells, SummaryRow, metric_values
 from avnsi_gym.experiments.io import atomic_savefig
 from avnsi_gym.experiments.stats import CI_LEVEL
@@ -28,14 +29,28 @@ def _x(j: int, i: int, width: float) -> float:
     return j - 0.4 + width * (i + 0.5)
 
 
-def collision_rate_figure(path: Path, rows: Sequence[SummaryRow], operators: list[str]) -> Path:
-    """Bars of the collision rate with CIs, per scenario (and group) and operator."""
+def _axes(n_groups: int, operators: list[str], scale: float) -> tuple[Any, Any, float]:
+    """A figure as wide as ``n_groups`` groups of the operators' bars or boxes need, its axes, one operator's width."""
     from matplotlib.figure import Figure
 
+    width_in = max(5.0, scale * n_groups * max(1, len(operators)) / 2 + 2)
+    fig = Figure(figsize=(width_in, 4), constrained_layout=True)
+    return fig, fig.add_subplot(), 0.8 / len(operators)
+
+
+def _save(fig: Any, ax: Any, path: Path, ticks: list[str], ylabel: str, title: str) -> Path:
+    ax.set_xticks(range(len(ticks)), ticks, fontsize=8)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+    return atomic_savefig(fig, path, dpi=_DPI)
+
+
+def collision_rate_figure(path: Path, rows: Sequence[SummaryRow], operators: list[str]) -> Path:
+    """Bars of the collision rate with CIs, per scenario (and group) and operator."""
     cols = list(dict.fromkeys((r.scenario, r.split) for r in rows))
-    fig = Figure(figsize=(max(5.0, 1.4 * len(cols) * max(1, len(operators)) / 2 + 2), 4), constrained_layout=True)
-    ax = fig.add_subplot()
-    width = 0.8 / len(operators)
+    fig, ax, width = _axes(len(cols), operators, 1.4)
     for i, op in enumerate(operators):
         xs, ys, err = [], [], [[], []]
         for j, c in enumerate(cols):
@@ -50,22 +65,14 @@ def collision_rate_figure(path: Path, rows: Sequence[SummaryRow], operators: lis
         ax.bar(xs, ys, width, yerr=err, capsize=3, color=_COLORS[i % 10], label=op)
         for x, y in zip(xs, ys, strict=True):
             ax.annotate(f"{y:.2f}", (x, y), xytext=(0, 2), textcoords="offset points", ha="center", fontsize=7)
-    ax.set_xticks(range(len(cols)), [_label(*c) for c in cols], fontsize=8)
-    ax.set_ylabel("collision rate (episodes with a collision)")
     ax.set_ylim(0, 1.05)
-    ax.set_title(f"collision rate, {CI_LEVEL:.0%} bootstrap CI")
-    ax.legend(fontsize=8)
-    ax.grid(axis="y", alpha=0.3)
-    return atomic_savefig(fig, path, dpi=_DPI)
+    ylabel = "collision rate (episodes with a collision)"
+    return _save(fig, ax, path, [_label(*c) for c in cols], ylabel, f"collision rate, {CI_LEVEL:.0%} bootstrap CI")
 
 
 def distribution_figure(path: Path, ylabel: str, title: str, groups: list[Distribution], operators: list[str]) -> Path:
     """Box plots with the episodes as jittered dots, per group and operator."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(max(5.0, 1.2 * len(groups) * max(1, len(operators)) / 2 + 2), 4), constrained_layout=True)
-    ax = fig.add_subplot()
-    width = 0.8 / len(operators)
+    fig, ax, width = _axes(len(groups), operators, 1.2)
     rng = np.random.default_rng(0)
     for j, (_, per_op) in enumerate(groups):
         for i, vals in enumerate(per_op):
@@ -79,50 +86,25 @@ def distribution_figure(path: Path, ylabel: str, title: str, groups: list[Distri
             ax.scatter(x + rng.uniform(-0.25, 0.25, len(vals)) * width, vals, s=8, color=_COLORS[i % 10], zorder=3)
     for i, op in enumerate(operators):
         ax.scatter([], [], color=_COLORS[i % 10], label=op)
-    ax.set_xticks(range(len(groups)), [g[0] for g in groups], fontsize=8)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.legend(fontsize=8)
-    ax.grid(axis="y", alpha=0.3)
-    return atomic_savefig(fig, path, dpi=_DPI)
+    return _save(fig, ax, path, [g[0] for g in groups], ylabel, title)
+
+
+def _values(cells: Cells, operator: str, units: list[Unit], metric: str) -> list[float]:
+    """The finite values of ``metric`` over the episodes of ``operator`` on ``units``, pooled."""
+    return metric_values([r for u in units for r in cells.get((operator, *u.key), [])], metric)
 
 
 def _per_unit(cells: Cells, operators: list[str], units: list[Unit], metric: str) -> list[Distribution]:
-    return [
-        (_label(u.label, u.split), [metric_values(cells.get((op, u.label, u.split), []), metric) for op in operators])
-        for u in units
-    ]
+    return [(_label(u.label, u.split), [_values(cells, op, [u], metric) for op in operators]) for u in units]
 
 
-def _all_units(cells: Cells, operators: list[str], units: list[Unit], metric: str) -> Distribution:
-    pooled = [[r for u in units for r in cells.get((op, u.label, u.split), [])] for op in operators]
-    return ("all scenarios", [metric_values(rows, metric) for rows in pooled])
-
-
-def write_figures(
-    out: Path, rows: Sequence[SummaryRow], cells: Cells, operators: list[str], units: list[Unit]
-) -> dict[str, str]:
-    """Write the three figures into ``out``; returns ``FILES`` key -> path."""
+def write_figures(out: Path, rows: Sequence[SummaryRow], cells: Cells, operators: list[str], units: list[Unit]) -> None:
+    """Write the three figures into ``out`` (their names: ``FILES``)."""
+    collision_rate_figure(out / FILES["collision_rate_figure"], rows, operators)
     clearance = _per_unit(cells, operators, units, "min_clearance_m")
-    errors = [
-        _all_units(cells, operators, units, "task_error_rms_px"),
-        *_per_unit(cells, operators, units, "task_error_rms_px"),
-    ]
-    paths = {
-        "collision_rate_figure": collision_rate_figure(out / FILES["collision_rate_figure"], rows, operators),
-        "min_clearance_figure": distribution_figure(
-            out / FILES["min_clearance_figure"],
-            "min clearance per episode [m]",
-            "clearance distributions",
-            clearance,
-            operators,
-        ),
-        "task_error_figure": distribution_figure(
-            out / FILES["task_error_figure"],
-            "task error RMS per episode [px]",
-            "task error by operator",
-            errors,
-            operators,
-        ),
-    }
-    return {k: str(v) for k, v in paths.items()}
+    ylabel, title = "min clearance per episode [m]", "clearance distributions"
+    distribution_figure(out / FILES["min_clearance_figure"], ylabel, title, clearance, operators)
+    pooled = ("all scenarios", [_values(cells, op, units, "task_error_rms_px") for op in operators])
+    errors = [pooled, *_per_unit(cells, operators, units, "task_error_rms_px")]
+    ylabel, title = "task error RMS per episode [px]", "task error by operator"
+    distribution_figure(out / FILES["task_error_figure"], ylabel, title, errors, operators)

@@ -1,5 +1,5 @@
-"""The evaluation grid: scenario entries resolved to units (scenario x split), operator checks, the episode jobs
-and their seeds."""
+"""The evaluation grid: scenario entries resolved to units (scenario x split), operator checks, the episode jobs,
+their seeds, and one job's run."""
 
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ import numpy as np
 
 from avnsi_gym.config import looks_like_path
 from avnsi_gym.experiments.executor import one_line
-from avnsi_gym.operators.base import parse_operator_args
+from avnsi_gym.operators import make_operator, operator_names
+from avnsi_gym.scene.scenarios import SPLITS, load_scenario, scenario_names
 
 DEFAULT_ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 TRACK_ENV_ID = "avnsi_gym/NullSpaceTrack-v0"
@@ -24,6 +25,8 @@ SPLIT_PREFIX = "split:"
 FIXED_SPLIT = "fixed"
 #: operators that need a person at a terminal or a GUI: not for batch runs
 INTERACTIVE_OPERATORS = ("keyboard", "gui_sliders")
+#: keys of run_episode's result that are not part of the episode summary
+RUN_META = ("env", "scenario", "operator", "sim_mode", "seed")
 
 #: a unit's key: (scenario label, split)
 UnitKey = tuple[str, str]
@@ -53,23 +56,19 @@ class Job:
 
     operator: str
     operator_kwargs: dict
-    scenario: str
-    split: str
+    unit: Unit
     episode: int
     seed: int
-    env_id: str
-    source: Any
-    scenario_split: str | None
     sim_mode: str
     max_steps: int | None
 
     @property
     def key(self) -> tuple[str, str, str, int, int]:
-        return (self.operator, self.scenario, self.split, self.episode, self.seed)
+        return (self.operator, self.unit.label, self.unit.split, self.episode, self.seed)
 
     def describe(self) -> str:
         return (
-            f"operator {self.operator!r}, scenario {self.scenario!r} ({self.split}), episode {self.episode}, "
+            f"operator {self.operator!r}, scenario {self.unit.label!r} ({self.unit.split}), episode {self.episode}, "
             f"seed {self.seed}"
         )
 
@@ -85,8 +84,7 @@ def _is_randomised(spec: Any) -> bool:
 
 
 def _env_for(spec: Any, env_id: str) -> str:
-    tasks = set(spec.tasks)
-    return TRACK_ENV_ID if tasks == {"circle"} else env_id
+    return TRACK_ENV_ID if set(spec.tasks) == {"circle"} else env_id
 
 
 def _unit_at_own_split(label: str, source: Any, spec: Any, env_id: str, sha256: str | None = None) -> Unit:
@@ -96,35 +94,24 @@ def _unit_at_own_split(label: str, source: Any, spec: Any, env_id: str, sha256: 
     return Unit(label, split, source, spec.split if randomised else None, _env_for(spec, env_id), sha256)
 
 
-def _group_units(arg: str, shipped: list[str], env_id: str) -> list[Unit]:
-    """``split:S``: every randomised shipped scenario at split S."""
-    from avnsi_gym.scene.scenarios import SPLITS, load_scenario
-
-    split = arg[len(SPLIT_PREFIX) :]
-    if split not in SPLITS:
-        raise ValueError(f"unknown scenario group {arg!r}; available: {', '.join('split:' + s for s in SPLITS)}")
-    units = []
-    for name in shipped:
-        spec = load_scenario(name)
-        if _is_randomised(spec):
-            units.append(Unit(name, split, name, split, _env_for(spec, env_id)))
-    return units
-
-
-def _shipped_unit(arg: str, shipped: list[str], env_id: str) -> Unit:
-    from avnsi_gym.scene.scenarios import load_scenario
-
-    if arg not in shipped:
-        raise ValueError(
-            f"unknown scenario {arg!r}; shipped: {', '.join(shipped)}; or split:train, split:heldout, "
-            "or a scenario YAML path"
-        )
-    return _unit_at_own_split(arg, arg, load_scenario(arg), env_id)
-
-
-def _file_unit(arg: str, env_id: str) -> Unit:
-    from avnsi_gym.scene.scenarios import load_scenario
-
+def _entry_units(arg: Any, shipped: list[str], env_id: str) -> list[Unit]:
+    """The units of one entry of ``scenarios``: ``split:S`` (every randomised shipped scenario at S), a shipped name
+    or a YAML file."""
+    if not isinstance(arg, str) or not arg.strip():
+        raise ValueError(f"a scenario must be a non-empty string, got {arg!r}")
+    if arg.startswith(SPLIT_PREFIX):
+        split = arg[len(SPLIT_PREFIX) :]
+        if split not in SPLITS:
+            raise ValueError(f"unknown scenario group {arg!r}; available: {', '.join('split:' + s for s in SPLITS)}")
+        specs = {name: load_scenario(name) for name in shipped}
+        return [Unit(n, split, n, split, _env_for(s, env_id)) for n, s in specs.items() if _is_randomised(s)]
+    if not looks_like_path(arg):
+        if arg not in shipped:
+            raise ValueError(
+                f"unknown scenario {arg!r}; shipped: {', '.join(shipped)}; or split:train, split:heldout, "
+                "or a scenario YAML path"
+            )
+        return [_unit_at_own_split(arg, arg, load_scenario(arg), env_id)]
     path = Path(arg).expanduser()
     if not path.is_file():
         raise ValueError(f"scenario file {arg!r} not found")
@@ -132,29 +119,20 @@ def _file_unit(arg: str, env_id: str) -> Unit:
         spec = load_scenario(str(path))
     except ValueError as exc:
         raise ValueError(f"scenario file {arg!r}: {one_line(exc)}") from None
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    return _unit_at_own_split(arg, spec, spec, env_id, digest)
+    return [_unit_at_own_split(arg, spec, spec, env_id, hashlib.sha256(path.read_bytes()).hexdigest())]
 
 
 def resolve_scenarios(scenarios: Sequence[str], env_id: str) -> tuple[list[Unit], Groups]:
     """The units (scenario x split) to run and the groups (``split:S`` -> unit keys); ValueError on a bad entry."""
-    from avnsi_gym.scene.scenarios import scenario_names
-
     if isinstance(scenarios, str) or not scenarios:
         raise ValueError(f"scenarios must be a non-empty list of names, split:S or YAML paths, got {scenarios!r}")
     units: dict[UnitKey, Unit] = {}
     groups: Groups = {}
     shipped = scenario_names()
     for arg in scenarios:
-        if not isinstance(arg, str) or not arg.strip():
-            raise ValueError(f"a scenario must be a non-empty string, got {arg!r}")
+        members = _entry_units(arg, shipped, env_id)
         if arg.startswith(SPLIT_PREFIX):
-            members = _group_units(arg, shipped, env_id)
             groups[arg] = [u.key for u in members]
-        elif not looks_like_path(arg):
-            members = [_shipped_unit(arg, shipped, env_id)]
-        else:
-            members = [_file_unit(arg, env_id)]
         for u in members:
             units.setdefault(u.key, u)
     return list(units.values()), groups
@@ -179,27 +157,21 @@ def _check_operator_kwargs(operator_kwargs: dict | None, operators: list[str]) -
 
 def check_operators(operators: Sequence[str], operator_kwargs: dict | None) -> tuple[list[str], dict[str, dict]]:
     """The operators to evaluate (unique, in order) and their non-empty keyword arguments; ValueError on a bad one."""
-    from avnsi_gym.operators import operator_names
-
     if isinstance(operators, str) or not operators:
         raise ValueError(f"operators must be a non-empty list of operator names, got {operators!r}")
     known = operator_names()
-    out: list[str] = []
     for name in operators:
         if name not in known:
             raise ValueError(f"unknown operator {name!r}; available: {', '.join(known)}")
         if name in INTERACTIVE_OPERATORS:
             raise ValueError(f"operator {name!r} is interactive and cannot run in a batch evaluation")
-        if name not in out:
-            out.append(name)
+    out = list(dict.fromkeys(operators))
     return out, _check_operator_kwargs(operator_kwargs, out)
 
 
 def check_operator_construction(operators: list[str], kwargs: dict[str, dict], env_ids: Iterable[str]) -> None:
     """Build each operator once per env (no episode): a bad keyword argument fails here, not in a worker."""
     import gymnasium as gym
-
-    from avnsi_gym.operators import make_operator
 
     for env_id in sorted(set(env_ids)):
         env = gym.make(env_id)
@@ -217,49 +189,20 @@ def check_operator_construction(operators: list[str], kwargs: dict[str, dict], e
             env.close()
 
 
-def make_jobs(
-    operators: list[str],
-    operator_kwargs: dict[str, dict],
-    units: list[Unit],
-    episodes: int,
-    seed: int,
-    sim_mode: str,
-    max_steps: int | None,
-) -> list[Job]:
-    """Every episode of the grid, in canonical order (operator, unit, episode index)."""
-    return [
-        Job(
-            op,
-            operator_kwargs.get(op, {}),
-            u.label,
-            u.split,
-            i,
-            episode_seed(seed, u.label, i),
-            u.env_id,
-            u.source,
-            u.scenario_split,
-            sim_mode,
-            max_steps,
-        )
-        for op in operators
-        for u in units
-        for i in range(episodes)
-    ]
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one episode; return its episodes.csv row. Top level: picklable for process pools and Ray."""
+    from avnsi_gym.experiments.run import run_episode
 
-
-__all__ = [
-    "DEFAULT_ENV_ID",
-    "FIXED_SPLIT",
-    "INTERACTIVE_OPERATORS",
-    "SIM_MODES",
-    "SPLIT_PREFIX",
-    "TRACK_ENV_ID",
-    "Job",
-    "Unit",
-    "check_operator_construction",
-    "check_operators",
-    "episode_seed",
-    "make_jobs",
-    "parse_operator_args",
-    "resolve_scenarios",
-]
+    u = job.unit
+    result = run_episode(
+        u.env_id,
+        scenario=u.source,
+        operator=job.operator,
+        operator_kwargs=job.operator_kwargs,
+        sim_mode=job.sim_mode,
+        seed=job.seed,
+        max_steps=job.max_steps,
+        env_kwargs={"scenario_split": u.scenario_split} if u.scenario_split is not None else None,
+    )
+    row = {"operator": job.operator, "scenario": u.label, "split": u.split, "episode": job.episode, "seed": job.seed}
+    return {**row, "env": u.env_id, **{k: v for k, v in result.items() if k not in RUN_META}}

@@ -1,4 +1,5 @@
-"""``episodes.csv``: the durable, resumable episode log, its typed reader, and the folder lock."""
+"""The evaluation folder: its file names, ``episodes.csv`` (the durable, resumable episode log and its typed reader)
+and the lock."""
 
 from __future__ import annotations
 
@@ -13,9 +14,20 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym.experiments.evaluate.files import LOCK_FILE
 from avnsi_gym.experiments.io import atomic_write_text, fsync_dir, jsonable
 
+DEFAULT_OUT_DIR = "evaluation_out"
+FILES = {
+    "episodes": "episodes.csv",
+    "summary_csv": "summary.csv",
+    "summary_md": "summary.md",
+    "arguments": "evaluation.json",
+    "collision_rate_figure": "collision_rate.png",
+    "min_clearance_figure": "min_clearance.png",
+    "task_error_figure": "task_error.png",
+}
+#: held for the whole run: two evaluations cannot write into one folder at once
+LOCK_FILE = ".evaluation.lock"
 KEY_COLUMNS = ("operator", "scenario", "split", "episode", "seed")
 META_COLUMNS = (*KEY_COLUMNS, "env")
 INT_COLUMNS = ("episode", "seed")
@@ -45,14 +57,10 @@ def parse_value(s: str) -> Any:
         return None
     if s in ("True", "False"):
         return s == "True"
-    try:
-        return int(s)
-    except ValueError:
-        pass
-    try:
-        return float(s)
-    except ValueError:
-        return s
+    for parse in (int, float):
+        with contextlib.suppress(ValueError):
+            return parse(s)
+    return s
 
 
 def csv_line(values: Sequence[str]) -> str:
@@ -73,15 +81,7 @@ def _csv_rows(data: bytes) -> list[list[str]]:
 
 def typed_row(raw: dict[str, str]) -> dict[str, Any]:
     """An episodes.csv row's fields with typed values (episode and seed int, meta columns str, the rest parsed)."""
-    out: dict[str, Any] = {}
-    for k, v in raw.items():
-        if k in INT_COLUMNS:
-            out[k] = int(v)
-        elif k in META_COLUMNS:
-            out[k] = v
-        else:
-            out[k] = parse_value(v)
-    return out
+    return {k: int(v) if k in INT_COLUMNS else v if k in META_COLUMNS else parse_value(v) for k, v in raw.items()}
 
 
 class EpisodeLog:
@@ -176,10 +176,6 @@ class EpisodeLog:
         header = self.header
         text = csv_line(header) + "".join(csv_line([self.rows[k][c] for c in header]) for k in sorted(self.rows))
         atomic_write_text(self.path, text)
-
-    def parsed(self, key: EpisodeKey) -> dict[str, Any]:
-        """The row of ``key`` with typed values."""
-        return typed_row(self.rows[key])
 
 
 def read_episodes(path: str | Path) -> list[dict[str, Any]]:

@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from avnsi_gym.experiments.evaluate.arguments import Settings
 from avnsi_gym.experiments.evaluate.grid import SPLIT_PREFIX, TRACK_ENV_ID, Groups, Job, Unit
-from avnsi_gym.experiments.evaluate.log import EpisodeLog, csv_line, format_value
+from avnsi_gym.experiments.evaluate.log import EpisodeLog, csv_line, format_value, typed_row
 from avnsi_gym.experiments.stats import CI_LEVEL, CI_RESAMPLES, bootstrap_ci
 
 #: summary metric -> (episodes.csv column, per-episode transform, label with unit)
@@ -97,7 +98,7 @@ def collect_cells(log: EpisodeLog, jobs: Iterable[Job]) -> Cells:
     cells: Cells = {}
     for job in jobs:
         if job.key in log.rows:
-            cells.setdefault((job.operator, job.scenario, job.split), []).append(log.parsed(job.key))
+            cells.setdefault((job.operator, *job.unit.key), []).append(typed_row(log.rows[job.key]))
     return cells
 
 
@@ -152,13 +153,13 @@ def format_table(rows: Sequence[SummaryRow | Mapping[str, Any]], metrics: Sequen
     return "\n".join(lines)
 
 
-def summary_md(rows: Sequence[SummaryRow], args: Mapping[str, Any], groups: Groups) -> str:
+def summary_md(rows: Sequence[SummaryRow], run: Settings, groups: Groups) -> str:
     """``summary.md``: how the table was made, then the table."""
     L = ["# Evaluation summary\n"]
     L.append(
-        f"env `{args['env_id']}` (scenarios whose tasks name only `circle`: `{TRACK_ENV_ID}`), sim_mode "
-        f"`{args['sim_mode']}`, seed {args['seed']}, {args['episodes']} episodes per operator and scenario"
-        + (f", episodes cut at {args['max_steps']} ticks" if args["max_steps"] else "")
+        f"env `{run.env_id}` (scenarios whose tasks name only `circle`: `{TRACK_ENV_ID}`), sim_mode "
+        f"`{run.sim_mode}`, seed {run.seed}, {run.episodes} episodes per operator and scenario"
+        + (f", episodes cut at {run.max_steps} ticks" if run.max_steps else "")
         + ". Episode i of scenario s is reset with SeedSequence([seed, crc32(s), i]): every operator meets the "
         "same layouts and cameras.\n"
     )
