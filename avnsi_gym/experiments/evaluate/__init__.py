@@ -45,35 +45,20 @@ process). ``ray`` (``pip install "avnsi-gym[ray]"``): one Ray task per episode, 
 instance with ``workers`` CPUs; an already initialised Ray connection is used as it is. The rows are
 the same as with ``local``.
 
-The parts: ``grid`` (scenario entries, operator checks, the ``Unit`` / ``Job`` types, ``episode_seed``,
-``run_job``: one episode), ``log`` (the file names; ``EpisodeLog``: ``episodes.csv``, resume, the folder lock;
-``read_episodes``), ``arguments`` (the checked ``Settings``, ``evaluation.json``), ``summary`` (typed ``SummaryRow``,
-``summary.csv``, ``summary.md``), ``figures``, and ``runner`` (``run_evaluation``, which puts them together).
+The parts: ``grid`` (scenario entries, operator checks, ``Unit``, ``Job``, ``episode_seed``, ``run_job``), ``log``
+(file names, ``EpisodeLog``: ``episodes.csv`` and resume, ``read_episodes``, the lock), ``arguments`` (``Settings``,
+``evaluation.json``), ``summary`` (typed ``SummaryRow``, summary.csv, .md), ``figures``, ``runner`` (run_evaluation).
 """
 
-from avnsi_gym.experiments.evaluate.arguments import FORMAT_VERSION
 from avnsi_gym.experiments.evaluate.grid import (
     DEFAULT_ENV_ID,
-    FIXED_SPLIT,
-    INTERACTIVE_OPERATORS,
-    SIM_MODES,
     SPLIT_PREFIX,
     TRACK_ENV_ID,
-    Job,
     Unit,
     episode_seed,
     resolve_scenarios,
-    run_job,
 )
-from avnsi_gym.experiments.evaluate.log import (
-    DEFAULT_OUT_DIR,
-    FILES,
-    KEY_COLUMNS,
-    LOCK_FILE,
-    META_COLUMNS,
-    EpisodeLog,
-    read_episodes,
-)
+from avnsi_gym.experiments.evaluate.log import FILES, read_episodes
 from avnsi_gym.experiments.evaluate.runner import run_evaluation
 from avnsi_gym.experiments.evaluate.summary import METRICS, MetricSummary, SummaryRow, format_table
 from avnsi_gym.experiments.executor import BACKENDS, MissingDependencyError
@@ -83,20 +68,10 @@ from avnsi_gym.operators.base import parse_operator_args
 __all__ = [
     "BACKENDS",
     "DEFAULT_ENV_ID",
-    "DEFAULT_OUT_DIR",
     "FILES",
-    "FIXED_SPLIT",
-    "FORMAT_VERSION",
-    "INTERACTIVE_OPERATORS",
-    "KEY_COLUMNS",
-    "LOCK_FILE",
     "METRICS",
-    "META_COLUMNS",
-    "SIM_MODES",
     "SPLIT_PREFIX",
     "TRACK_ENV_ID",
-    "EpisodeLog",
-    "Job",
     "MetricSummary",
     "MissingDependencyError",
     "SummaryRow",
@@ -108,5 +83,4 @@ __all__ = [
     "read_episodes",
     "resolve_scenarios",
     "run_evaluation",
-    "run_job",
 ]

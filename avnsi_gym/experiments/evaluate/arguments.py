@@ -1,10 +1,9 @@
-"""The arguments of a run: its checked scalar settings, and ``evaluation.json`` (the arguments of the runs in a
-folder, checked when a run resumes there)."""
+"""A run's arguments: the checked ``Settings``, and ``evaluation.json`` (checked when a run resumes in a folder)."""
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,8 +29,7 @@ def _check_int(name: str, v: Any, minimum: int = 1, allow_none: bool = False) ->
 
 @dataclass(frozen=True)
 class Settings:
-    """The scalar arguments of ``run_evaluation``, checked when made (ValueError on a bad one or an unregistered env,
-    before anything is built); ``seed`` and ``episodes`` become ``int``."""
+    """The scalar arguments of ``run_evaluation``, checked when made (ValueError); ``seed`` and ``episodes`` as int."""
 
     env_id: str
     episodes: int
@@ -58,9 +56,8 @@ class Settings:
         try:
             gym.spec(self.env_id)
         except Exception:  # gymnasium raises its own error types
-            raise ValueError(
-                f"unknown env {self.env_id!r}; avnsi-gym registers {DEFAULT_ENV_ID}, {TRACK_ENV_ID}"
-            ) from None
+            known = f"{DEFAULT_ENV_ID}, {TRACK_ENV_ID}"
+            raise ValueError(f"unknown env {self.env_id!r}; avnsi-gym registers {known}") from None
         object.__setattr__(self, "seed", int(self.seed))  # frozen: set once, here
         object.__setattr__(self, "episodes", int(self.episodes))
 
@@ -80,45 +77,19 @@ def evaluation_arguments(
     }
 
 
-def _read(path: Path) -> dict[str, Any]:
-    try:
-        old = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read {path}: {one_line(exc)}") from None
-    if not isinstance(old, dict) or old.get("format") != FORMAT_VERSION:
-        raise ValueError(f"{path} was written by another version of the evaluation (format); use a new out_dir")
-    return old
-
-
-def _check_resumable(old: dict[str, Any], args: dict[str, Any], folder: Path) -> None:
-    problems = [
-        f"it was made with {k}={old.get(k)!r}, this run has {k}={args[k]!r}"
-        for k in _FIXED_KEYS
-        if old.get(k) != args[k]
-    ]
+def _resume_problems(old: dict[str, Any], args: dict[str, Any]) -> Iterator[str]:
+    """Why a run with ``args`` cannot resume into a folder made with ``old``, first reason first."""
+    for k in _FIXED_KEYS:
+        if old.get(k) != args[k]:
+            yield f"it was made with {k}={old.get(k)!r}, this run has {k}={args[k]!r}"
     old_kwargs, kwargs = old.get("operator_kwargs", {}), args["operator_kwargs"]
-    problems += [
-        f"operator {op!r} was run with {old_kwargs.get(op, {})}, this run has {kwargs.get(op, {})}"
-        for op in args["operators"]
-        if op in old.get("operators", []) and old_kwargs.get(op, {}) != kwargs.get(op, {})
-    ]
+    for op in args["operators"]:
+        if op in old.get("operators", []) and old_kwargs.get(op, {}) != kwargs.get(op, {}):
+            yield f"operator {op!r} was run with {old_kwargs.get(op, {})}, this run has {kwargs.get(op, {})}"
     old_files = old.get("scenario_files", {})
-    problems += [
-        f"scenario file {label!r} changed since it was run"
-        for label, digest in args["scenario_files"].items()
-        if label in old_files and old_files[label] != digest
-    ]
-    if problems:
-        raise ValueError(f"cannot resume into {folder}: {problems[0]}; use another out_dir")
-
-
-def _merge(old: dict[str, Any], args: dict[str, Any]) -> dict[str, Any]:
-    merged = {**args, "episodes": max(int(old.get("episodes", 0)), args["episodes"])}
-    for k in ("operators", "scenarios"):
-        merged[k] = list(dict.fromkeys([*old.get(k, []), *args[k]]))
-    for k in ("operator_kwargs", "scenario_files"):
-        merged[k] = {**old.get(k, {}), **args[k]}
-    return merged
+    for label, digest in args["scenario_files"].items():
+        if label in old_files and old_files[label] != digest:
+            yield f"scenario file {label!r} changed since it was run"
 
 
 def check_and_merge_arguments(path: Path, args: dict[str, Any], has_rows: bool) -> dict[str, Any]:
@@ -130,6 +101,18 @@ def check_and_merge_arguments(path: Path, args: dict[str, Any], has_rows: bool) 
                 "use a new out_dir"
             )
         return args
-    old = _read(path)
-    _check_resumable(old, args, path.parent)
-    return _merge(old, args)
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read {path}: {one_line(exc)}") from None
+    if not isinstance(old, dict) or old.get("format") != FORMAT_VERSION:
+        raise ValueError(f"{path} was written by another version of the evaluation (format); use a new out_dir")
+    problem = next(_resume_problems(old, args), None)
+    if problem is not None:
+        raise ValueError(f"cannot resume into {path.parent}: {problem}; use another out_dir")
+    merged = {**args, "episodes": max(int(old.get("episodes", 0)), args["episodes"])}
+    for k in ("operators", "scenarios"):
+        merged[k] = list(dict.fromkeys([*old.get(k, []), *args[k]]))
+    for k in ("operator_kwargs", "scenario_files"):
+        merged[k] = {**old.get(k, {}), **args[k]}
+    return merged

@@ -51,17 +51,11 @@ def collision_rate_figure(path: Path, rows: Sequence[SummaryRow], operators: lis
     """Bars of the collision rate with CIs, per scenario (and group) and operator."""
     cols = list(dict.fromkeys((r.scenario, r.split) for r in rows))
     fig, ax, width = _axes(len(cols), operators, 1.4)
+    rate = {(r.operator, r.scenario, r.split): r.metrics["collision_rate"] for r in rows}
     for i, op in enumerate(operators):
-        xs, ys, err = [], [], [[], []]
-        for j, c in enumerate(cols):
-            s = next(r for r in rows if r.operator == op and (r.scenario, r.split) == c).metrics["collision_rate"]
-            if s.mean is None:
-                continue
-            lo, hi = s.ci
-            xs.append(_x(j, i, width))
-            ys.append(s.mean)
-            err[0].append(s.mean - lo)
-            err[1].append(hi - s.mean)
+        shown = [(_x(j, i, width), rate[(op, *c)]) for j, c in enumerate(cols) if rate[(op, *c)].mean is not None]
+        xs, ys = [x for x, _ in shown], [s.mean for _, s in shown]
+        err = [[s.mean - s.ci[0] for _, s in shown], [s.ci[1] - s.mean for _, s in shown]]
         ax.bar(xs, ys, width, yerr=err, capsize=3, color=_COLORS[i % 10], label=op)
         for x, y in zip(xs, ys, strict=True):
             ax.annotate(f"{y:.2f}", (x, y), xytext=(0, 2), textcoords="offset points", ha="center", fontsize=7)
@@ -81,8 +75,7 @@ def distribution_figure(path: Path, ylabel: str, title: str, groups: list[Distri
             x = _x(j, i, width)
             bp = ax.boxplot([vals], positions=[x], widths=width * 0.8, patch_artist=True, showfliers=False)
             for patch in bp["boxes"]:
-                patch.set_facecolor(_COLORS[i % 10])
-                patch.set_alpha(0.35)
+                patch.set(facecolor=_COLORS[i % 10], alpha=0.35)
             ax.scatter(x + rng.uniform(-0.25, 0.25, len(vals)) * width, vals, s=8, color=_COLORS[i % 10], zorder=3)
     for i, op in enumerate(operators):
         ax.scatter([], [], color=_COLORS[i % 10], label=op)
@@ -90,7 +83,6 @@ def distribution_figure(path: Path, ylabel: str, title: str, groups: list[Distri
 
 
 def _values(cells: Cells, operator: str, units: list[Unit], metric: str) -> list[float]:
-    """The finite values of ``metric`` over the episodes of ``operator`` on ``units``, pooled."""
     return metric_values([r for u in units for r in cells.get((operator, *u.key), [])], metric)
 
 

@@ -1,8 +1,8 @@
-"""The evaluation grid: scenario entries resolved to units (scenario x split), operator checks, the episode jobs,
-their seeds, and one job's run."""
+"""The evaluation grid: scenario entries as units (scenario x split), operator checks, episode jobs and their run."""
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import zlib
@@ -66,12 +66,6 @@ class Job:
     def key(self) -> tuple[str, str, str, int, int]:
         return (self.operator, self.unit.label, self.unit.split, self.episode, self.seed)
 
-    def describe(self) -> str:
-        return (
-            f"operator {self.operator!r}, scenario {self.unit.label!r} ({self.unit.split}), episode {self.episode}, "
-            f"seed {self.seed}"
-        )
-
 
 def episode_seed(seed: int, scenario: str, episode: int) -> int:
     """The reset seed of episode ``episode`` of ``scenario`` (stable across processes, machines and runs)."""
@@ -89,14 +83,12 @@ def _env_for(spec: Any, env_id: str) -> str:
 
 def _unit_at_own_split(label: str, source: Any, spec: Any, env_id: str, sha256: str | None = None) -> Unit:
     """A named scenario or a file: its own default split if randomised, else ``fixed``."""
-    randomised = _is_randomised(spec)
-    split = spec.split if randomised else FIXED_SPLIT
-    return Unit(label, split, source, spec.split if randomised else None, _env_for(spec, env_id), sha256)
+    own = spec.split if _is_randomised(spec) else None
+    return Unit(label, FIXED_SPLIT if own is None else own, source, own, _env_for(spec, env_id), sha256)
 
 
 def _entry_units(arg: Any, shipped: list[str], env_id: str) -> list[Unit]:
-    """The units of one entry of ``scenarios``: ``split:S`` (every randomised shipped scenario at S), a shipped name
-    or a YAML file."""
+    """The units of an entry of ``scenarios``: ``split:S`` (randomised shipped scenarios), a name, or a YAML file."""
     if not isinstance(arg, str) or not arg.strip():
         raise ValueError(f"a scenario must be a non-empty string, got {arg!r}")
     if arg.startswith(SPLIT_PREFIX):
@@ -138,23 +130,6 @@ def resolve_scenarios(scenarios: Sequence[str], env_id: str) -> tuple[list[Unit]
     return list(units.values()), groups
 
 
-def _check_operator_kwargs(operator_kwargs: dict | None, operators: list[str]) -> dict[str, dict]:
-    kwargs = dict(operator_kwargs or {})
-    for name, kw in kwargs.items():
-        if name not in operators:
-            raise ValueError(
-                f"operator_kwargs names operator {name!r}, which is not evaluated; it maps operator name -> "
-                f"keyword arguments, operators: {', '.join(operators)}"
-            )
-        if not isinstance(kw, dict):
-            raise ValueError(f"operator_kwargs[{name!r}] must be a dict of keyword arguments, got {kw!r}")
-        try:
-            json.dumps(kw, sort_keys=True)
-        except (TypeError, ValueError):
-            raise ValueError(f"operator_kwargs[{name!r}] must be JSON-serialisable, got {kw!r}") from None
-    return {k: dict(v) for k, v in kwargs.items() if v}
-
-
 def check_operators(operators: Sequence[str], operator_kwargs: dict | None) -> tuple[list[str], dict[str, dict]]:
     """The operators to evaluate (unique, in order) and their non-empty keyword arguments; ValueError on a bad one."""
     if isinstance(operators, str) or not operators:
@@ -166,7 +141,20 @@ def check_operators(operators: Sequence[str], operator_kwargs: dict | None) -> t
         if name in INTERACTIVE_OPERATORS:
             raise ValueError(f"operator {name!r} is interactive and cannot run in a batch evaluation")
     out = list(dict.fromkeys(operators))
-    return out, _check_operator_kwargs(operator_kwargs, out)
+    kwargs = dict(operator_kwargs or {})
+    for name, kw in kwargs.items():
+        if name not in out:
+            raise ValueError(
+                f"operator_kwargs names operator {name!r}, which is not evaluated; it maps operator name -> "
+                f"keyword arguments, operators: {', '.join(out)}"
+            )
+        if not isinstance(kw, dict):
+            raise ValueError(f"operator_kwargs[{name!r}] must be a dict of keyword arguments, got {kw!r}")
+        try:
+            json.dumps(kw, sort_keys=True)
+        except (TypeError, ValueError):
+            raise ValueError(f"operator_kwargs[{name!r}] must be JSON-serialisable, got {kw!r}") from None
+    return out, {k: dict(v) for k, v in kwargs.items() if v}
 
 
 def check_operator_construction(operators: list[str], kwargs: dict[str, dict], env_ids: Iterable[str]) -> None:
@@ -174,8 +162,7 @@ def check_operator_construction(operators: list[str], kwargs: dict[str, dict], e
     import gymnasium as gym
 
     for env_id in sorted(set(env_ids)):
-        env = gym.make(env_id)
-        try:
+        with contextlib.closing(gym.make(env_id)) as env:
             for name in operators:
                 try:
                     op = make_operator(name, env, **kwargs.get(name, {}))
@@ -185,8 +172,6 @@ def check_operator_construction(operators: list[str], kwargs: dict[str, dict], e
                     ) from None
                 if hasattr(op, "close"):
                     op.close()
-        finally:
-            env.close()
 
 
 def run_job(job: Job) -> dict[str, Any]:

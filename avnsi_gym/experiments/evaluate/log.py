@@ -1,5 +1,4 @@
-"""The evaluation folder: its file names, ``episodes.csv`` (the durable, resumable episode log and its typed reader)
-and the lock."""
+"""The evaluation folder: its file names, the durable, resumable ``episodes.csv`` and its typed reader, the lock."""
 
 from __future__ import annotations
 
@@ -8,7 +7,7 @@ import csv
 import io
 import json
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -63,16 +62,16 @@ def parse_value(s: str) -> Any:
     return s
 
 
-def csv_line(values: Sequence[str]) -> str:
-    """One CSV line (``\\n`` terminated)."""
+def csv_text(rows: Iterable[Sequence[str]]) -> str:
+    """CSV lines (``\\n`` terminated), one per row."""
     buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(values)
+    csv.writer(buf, lineterminator="\n").writerows(rows)
     return buf.getvalue()
 
 
 def _complete(data: bytes) -> bytes:
     """``data`` without a partial last line (a writer killed mid-line)."""
-    return data[: data.rfind(b"\n") + 1] if data and not data.endswith(b"\n") else data
+    return data[: data.rfind(b"\n") + 1]
 
 
 def _csv_rows(data: bytes) -> list[list[str]]:
@@ -104,26 +103,21 @@ class EpisodeLog:
 
     def load(self) -> None:
         """Read the file; a partial last line is cut off the file itself, so appends start from a clean end."""
-        if not self.path.exists():
-            return
-        data = self.path.read_bytes()
+        data = self.path.read_bytes() if self.path.exists() else b""
         complete = _complete(data)
         if complete != data:
             with open(self.path, "r+b") as fh:
                 fh.truncate(len(complete))
-                fh.flush()
                 os.fsync(fh.fileno())
             self.dropped_partial_line = True
-        if complete:
-            self._read(_csv_rows(complete))
-
-    def _read(self, lines: list[list[str]]) -> None:
-        header = lines[0]
+        if not complete:
+            return
+        header, *lines = _csv_rows(complete)
         missing = [c for c in META_COLUMNS if c not in header]
         if missing:
             raise ValueError(f"{self.path} is not an evaluation episodes file (no column {missing[0]!r})")
         self.header = header
-        for lineno, fields in enumerate(lines[1:], start=2):
+        for lineno, fields in enumerate(lines, start=2):
             if len(fields) != len(header):
                 raise ValueError(f"{self.path} line {lineno}: {len(fields)} fields, the header has {len(header)}")
             raw = dict(zip(header, fields, strict=True))
@@ -133,12 +127,12 @@ class EpisodeLog:
                 raise ValueError(f"{self.path} line {lineno}: episode and seed must be integers") from None
             self.rows.setdefault(key, raw)
 
-    def _line_of(self, row: dict[str, Any]) -> tuple[str, dict[str, str]]:
-        """The text to append for ``row`` (with the header first in a new file) and its raw fields."""
-        text = ""
+    def append(self, row: dict[str, Any]) -> None:
+        """Append one episode's row (after the header in a new file), flushed and fsync'd before returning."""
+        lines = []
         if self.header is None:
             self.header = list(row)
-            text = csv_line(self.header)
+            lines.append(self.header)
         elif set(row) != set(self.header):
             extra = sorted(set(row) ^ set(self.header))
             raise ValueError(
@@ -146,15 +140,11 @@ class EpisodeLog:
                 "use a new out_dir"
             )
         raw = {k: format_value(row[k]) for k in self.header}
-        return text + csv_line([raw[k] for k in self.header]), raw
-
-    def append(self, row: dict[str, Any]) -> None:
-        """Append one episode's row, flushed and fsync'd before returning."""
-        text, raw = self._line_of(row)
+        lines.append(list(raw.values()))
         new = self._fd is None and not self.path.exists()
         if self._fd is None:
             self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
-        buf = text.encode("utf-8")
+        buf = csv_text(lines).encode("utf-8")
         while buf:  # one write(2) in practice; a kill between writes leaves a partial line, dropped on load
             n = os.write(self._fd, buf)
             buf = buf[n:]
@@ -173,18 +163,14 @@ class EpisodeLog:
         self.close()
         if self.header is None:
             return
-        header = self.header
-        text = csv_line(header) + "".join(csv_line([self.rows[k][c] for c in header]) for k in sorted(self.rows))
-        atomic_write_text(self.path, text)
+        rows = ([self.rows[k][c] for c in self.header] for k in sorted(self.rows))
+        atomic_write_text(self.path, csv_text([self.header, *rows]))
 
 
 def read_episodes(path: str | Path) -> list[dict[str, Any]]:
     """The rows of an ``episodes.csv`` with typed values (a partial last line is ignored, the file not changed)."""
-    lines = _csv_rows(_complete(Path(path).read_bytes()))
-    if not lines:
-        return []
-    header = lines[0]
-    return [typed_row(dict(zip(header, fields, strict=True))) for fields in lines[1:]]
+    header, *lines = _csv_rows(_complete(Path(path).read_bytes())) or [[]]
+    return [typed_row(dict(zip(header, fields, strict=True))) for fields in lines]
 
 
 @contextlib.contextmanager
@@ -195,12 +181,9 @@ def folder_lock(out: Path) -> Iterator[None]:
     except ImportError:  # not POSIX: no lock
         yield
         return
-    fh = open(out / LOCK_FILE, "a")  # held for the whole run
-    try:
+    with open(out / LOCK_FILE, "a") as fh:  # held for the whole run
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             raise ValueError(f"another evaluation is writing into {out}") from None
         yield
-    finally:
-        fh.close()

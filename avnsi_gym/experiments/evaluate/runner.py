@@ -38,19 +38,18 @@ def _run_episodes(log: EpisodeLog, todo: list[Job], total: int, run: Settings, p
         bar.update(1)
         bar.set_postfix_str(f"{row['operator']} / {row['scenario']} #{row['episode']}", refresh=False)
 
+    where = {"workers": run.workers, "backend": run.backend, "ray_address": run.address}
     try:
-        failures = (
-            execute(
-                run_job, todo, workers=run.workers, on_result=on_result, backend=run.backend, ray_address=run.address
-            )
-            if todo
-            else []
-        )
+        failures = execute(run_job, todo, on_result=on_result, **where) if todo else []
     finally:
         bar.close()
         log.close()
     if failures:
-        listed = "; ".join(f"{j.describe()}: {msg}" for j, msg in failures[:5])
+        listed = "; ".join(
+            f"operator {j.operator!r}, scenario {j.unit.label!r} ({j.unit.split}), episode {j.episode}, seed {j.seed}: "
+            f"{msg}"
+            for j, msg in failures[:5]
+        )
         more = f" (and {len(failures) - 5} more)" if len(failures) > 5 else ""
         raise RuntimeError(
             f"{len(failures)} of {len(todo)} episodes failed, the others are in {log.path}: {listed}{more}"
@@ -72,14 +71,12 @@ def run_evaluation(
     operator_kwargs: dict[str, dict] | None = None,
     max_steps: int | None = None,
 ) -> dict[str, Any]:
-    """Run ``episodes`` episodes of every operator on every scenario; write and return the summary (see the
-    package doc).
-
-    ``operator_kwargs`` maps an operator name to its keyword arguments, e.g. ``{"repulsive": {"overrides": ...}}``.
-    ``max_steps`` cuts every episode after that many ticks (None: the env's full episode). Returns
-    ``{"rows": [...], "files": {...}, "groups", "episodes_run", "episodes_skipped", "dropped_partial_line",
-    "wall_time_s"}`` (``rows``: :meth:`SummaryRow.as_dict` of each row); raises ValueError on a bad argument before
-    any episode runs, RuntimeError naming the episodes that failed.
+    """Run ``episodes`` episodes of every operator on every scenario, write the folder (see the package doc), return
+    ``{"rows", "files", "groups", "episodes_run", "episodes_skipped", "dropped_partial_line", "wall_time_s"}``
+    (``rows``: :meth:`SummaryRow.as_dict` of each row). ``operator_kwargs`` maps an operator name to its keyword
+    arguments, e.g. ``{"repulsive": {"overrides": ...}}``; ``max_steps`` cuts every episode after that many ticks
+    (None: the env's full episode). ValueError on a bad argument before any episode runs, RuntimeError naming the
+    episodes that failed.
     """
     start = time.perf_counter()
     import avnsi_gym  # noqa: F401 - registers the env IDs

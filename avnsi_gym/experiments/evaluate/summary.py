@@ -1,5 +1,4 @@
-"""The summary: per operator x scenario (and scenario group, pooled) means with bootstrap CIs, as typed rows,
-``summary.csv`` and ``summary.md``."""
+"""The summary: per operator x scenario (and group, pooled) means with bootstrap CIs: typed rows, summary.csv, .md."""
 
 from __future__ import annotations
 
@@ -12,7 +11,7 @@ import numpy as np
 
 from avnsi_gym.experiments.evaluate.arguments import Settings
 from avnsi_gym.experiments.evaluate.grid import SPLIT_PREFIX, TRACK_ENV_ID, Groups, Job, Unit
-from avnsi_gym.experiments.evaluate.log import EpisodeLog, csv_line, format_value, typed_row
+from avnsi_gym.experiments.evaluate.log import EpisodeLog, csv_text, format_value, typed_row
 from avnsi_gym.experiments.stats import CI_LEVEL, CI_RESAMPLES, bootstrap_ci
 
 #: summary metric -> (episodes.csv column, per-episode transform, label with unit)
@@ -52,44 +51,33 @@ class SummaryRow:
 
     def as_dict(self) -> dict[str, Any]:
         """The JSON form (``run_evaluation``'s ``rows``): ``metric`` -> mean and ``metric_ci`` -> [lo, hi] or None."""
-        out: dict[str, Any] = {k: getattr(self, k) for k in _ID_FIELDS}
-        out["episodes"] = self.episodes
+        out: dict[str, Any] = {**{k: getattr(self, k) for k in _ID_FIELDS}, "episodes": self.episodes}
         for name, m in self.metrics.items():
-            out[name] = m.mean
-            out[f"{name}_ci"] = list(m.ci) if m.ci is not None else None
+            out.update({name: m.mean, f"{name}_ci": list(m.ci) if m.ci is not None else None})
         return out
 
     @classmethod
     def from_dict(cls, row: Mapping[str, Any]) -> SummaryRow:
         """The inverse of :meth:`as_dict`."""
-        metrics = {}
-        for name in METRICS:
-            ci = row[f"{name}_ci"]
-            metrics[name] = MetricSummary(row[name], (ci[0], ci[1]) if ci is not None else None)
+        metrics = {name: MetricSummary(row[name], _pair(row[f"{name}_ci"])) for name in METRICS}
         return cls(*(row[k] for k in _ID_FIELDS), int(row["episodes"]), metrics)
+
+
+def _pair(ci: Sequence[float] | None) -> tuple[float, float] | None:
+    return (ci[0], ci[1]) if ci is not None else None
 
 
 def metric_values(rows: Iterable[Mapping[str, Any]], metric: str) -> list[float]:
     """The finite per-episode values of ``metric`` (a collision rate: 1.0 for an episode with a collision)."""
     column, transform, _ = METRICS[metric]
-    out = []
-    for r in rows:
-        v = r.get(column)
-        if v is None or isinstance(v, str):
-            continue
-        v = transform(v)
-        if math.isfinite(v):
-            out.append(v)
-    return out
+    values = (transform(v) for r in rows if (v := r.get(column)) is not None and not isinstance(v, str))
+    return [v for v in values if math.isfinite(v)]
 
 
 def summary_row(operator: str, scenario: str, split: str, env: str, rows: list[dict[str, Any]]) -> SummaryRow:
     """Means and bootstrap CIs of every metric over ``rows``."""
-    metrics = {}
-    for name in METRICS:
-        vals = metric_values(rows, name)
-        ci = bootstrap_ci(vals)
-        metrics[name] = MetricSummary(float(np.mean(vals)) if vals else None, (ci[0], ci[1]) if ci else None)
+    values = {name: metric_values(rows, name) for name in METRICS}
+    metrics = {n: MetricSummary(float(np.mean(v)) if v else None, _pair(bootstrap_ci(v))) for n, v in values.items()}
     return SummaryRow(operator, scenario, split, env, len(rows), metrics)
 
 
@@ -108,7 +96,7 @@ def summarise(cells: Cells, operators: list[str], units: list[Unit], groups: Gro
     rows = []
     for op in operators:
         for u in units:
-            rows.append(summary_row(op, u.label, u.split, u.env_id, cells.get((op, u.label, u.split), [])))
+            rows.append(summary_row(op, u.label, u.split, u.env_id, cells.get((op, *u.key), [])))
         for name, members in groups.items():
             pooled = [r for m in members for r in cells.get((op, *m), [])]
             envs = ",".join(sorted({by_key[m].env_id for m in members}))
@@ -118,26 +106,18 @@ def summarise(cells: Cells, operators: list[str], units: list[Unit], groups: Gro
 
 def summary_csv(rows: Sequence[SummaryRow]) -> str:
     """``summary.csv``: ids, episodes, then per metric its mean, CI low and CI high."""
-    header = [*_ID_FIELDS, "episodes"]
-    for m in METRICS:
-        header += [m, f"{m}_ci_lo", f"{m}_ci_hi"]
-    lines = [csv_line(header)]
+    lines = [[*_ID_FIELDS, "episodes", *(c for m in METRICS for c in (m, f"{m}_ci_lo", f"{m}_ci_hi"))]]
     for r in rows:
-        vals = [r.operator, r.scenario, r.split, r.env, str(r.episodes)]
-        for m in METRICS:
-            s = r.metrics[m]
-            lo, hi = s.ci or (None, None)
-            vals += [format_value(s.mean), format_value(lo), format_value(hi)]
-        lines.append(csv_line(vals))
-    return "".join(lines)
+        stats = [v for m in METRICS for v in (r.metrics[m].mean, *(r.metrics[m].ci or (None, None)))]
+        lines.append([r.operator, r.scenario, r.split, r.env, str(r.episodes), *map(format_value, stats)])
+    return csv_text(lines)
 
 
 def _cell(s: MetricSummary, digits: int = 3) -> str:
     if s.mean is None:
         return "n/a"
-    if s.ci is None:
-        return f"{s.mean:.{digits}g}"
-    return f"{s.mean:.{digits}g} [{s.ci[0]:.{digits}g}, {s.ci[1]:.{digits}g}]"
+    ci = "" if s.ci is None else f" [{s.ci[0]:.{digits}g}, {s.ci[1]:.{digits}g}]"
+    return f"{s.mean:.{digits}g}{ci}"
 
 
 def format_table(rows: Sequence[SummaryRow | Mapping[str, Any]], metrics: Sequence[str] | None = None) -> str:
@@ -147,27 +127,24 @@ def format_table(rows: Sequence[SummaryRow | Mapping[str, Any]], metrics: Sequen
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
         r = row if isinstance(row, SummaryRow) else SummaryRow.from_dict(row)
-        vals = [r.operator, f"`{r.scenario}`", r.split, str(r.episodes)]
-        vals += [_cell(r.metrics[m]) for m in metrics]
+        vals = [r.operator, f"`{r.scenario}`", r.split, str(r.episodes), *(_cell(r.metrics[m]) for m in metrics)]
         lines.append("| " + " | ".join(vals) + " |")
     return "\n".join(lines)
 
 
 def summary_md(rows: Sequence[SummaryRow], run: Settings, groups: Groups) -> str:
     """``summary.md``: how the table was made, then the table."""
-    L = ["# Evaluation summary\n"]
-    L.append(
+    pools = [f"`{n}` pools: {', '.join(f'`{m[0]}`' for m in ms) or 'none'}.\n" for n, ms in groups.items()]
+    lines = [
+        "# Evaluation summary\n",
         f"env `{run.env_id}` (scenarios whose tasks name only `circle`: `{TRACK_ENV_ID}`), sim_mode "
         f"`{run.sim_mode}`, seed {run.seed}, {run.episodes} episodes per operator and scenario"
         + (f", episodes cut at {run.max_steps} ticks" if run.max_steps else "")
         + ". Episode i of scenario s is reset with SeedSequence([seed, crc32(s), i]): every operator meets the "
-        "same layouts and cameras.\n"
-    )
-    for name, members in groups.items():
-        L.append(f"`{name}` pools: {', '.join(f'`{m[0]}`' for m in members) or 'none'}.\n")
-    L.append(
+        "same layouts and cameras.\n",
+        *pools,
         f"Each cell: mean over the episodes [{CI_LEVEL:.0%} bootstrap CI of the mean, BCa, {CI_RESAMPLES} resamples, "
-        "fixed seed]. Collision rate: fraction of episodes with at least one collision (collision_count > 0).\n"
-    )
-    L.append(format_table(rows))
-    return "\n".join(L) + "\n"
+        "fixed seed]. Collision rate: fraction of episodes with at least one collision (collision_count > 0).\n",
+        format_table(rows),
+    ]
+    return "\n".join(lines) + "\n"
