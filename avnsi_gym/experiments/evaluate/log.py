@@ -1,4 +1,4 @@
-"""``episodes.csv``: the durable, resumable episode log, its typed reader, and the folder lock."""
+"""The evaluation folder: its file names, the durable, resumable ``episodes.csv`` and its typed reader, the lock."""
 
 from __future__ import annotations
 
@@ -7,15 +7,26 @@ import csv
 import io
 import json
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from avnsi_gym.experiments.evaluate.files import LOCK_FILE
 from avnsi_gym.experiments.io import atomic_write_text, fsync_dir, jsonable
 
+DEFAULT_OUT_DIR = "evaluation_out"
+FILES = {
+    "episodes": "episodes.csv",
+    "summary_csv": "summary.csv",
+    "summary_md": "summary.md",
+    "arguments": "evaluation.json",
+    "collision_rate_figure": "collision_rate.png",
+    "min_clearance_figure": "min_clearance.png",
+    "task_error_figure": "task_error.png",
+}
+#: held for the whole run: two evaluations cannot write into one folder at once
+LOCK_FILE = ".evaluation.lock"
 KEY_COLUMNS = ("operator", "scenario", "split", "episode", "seed")
 META_COLUMNS = (*KEY_COLUMNS, "env")
 INT_COLUMNS = ("episode", "seed")
@@ -45,26 +56,22 @@ def parse_value(s: str) -> Any:
         return None
     if s in ("True", "False"):
         return s == "True"
-    try:
-        return int(s)
-    except ValueError:
-        pass
-    try:
-        return float(s)
-    except ValueError:
-        return s
+    for parse in (int, float):
+        with contextlib.suppress(ValueError):
+            return parse(s)
+    return s
 
 
-def csv_line(values: Sequence[str]) -> str:
-    """One CSV line (``\\n`` terminated)."""
+def csv_text(rows: Iterable[Sequence[str]]) -> str:
+    """CSV lines (``\\n`` terminated), one per row."""
     buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(values)
+    csv.writer(buf, lineterminator="\n").writerows(rows)
     return buf.getvalue()
 
 
 def _complete(data: bytes) -> bytes:
     """``data`` without a partial last line (a writer killed mid-line)."""
-    return data[: data.rfind(b"\n") + 1] if data and not data.endswith(b"\n") else data
+    return data[: data.rfind(b"\n") + 1]
 
 
 def _csv_rows(data: bytes) -> list[list[str]]:
@@ -73,15 +80,7 @@ def _csv_rows(data: bytes) -> list[list[str]]:
 
 def typed_row(raw: dict[str, str]) -> dict[str, Any]:
     """An episodes.csv row's fields with typed values (episode and seed int, meta columns str, the rest parsed)."""
-    out: dict[str, Any] = {}
-    for k, v in raw.items():
-        if k in INT_COLUMNS:
-            out[k] = int(v)
-        elif k in META_COLUMNS:
-            out[k] = v
-        else:
-            out[k] = parse_value(v)
-    return out
+    return {k: int(v) if k in INT_COLUMNS else v if k in META_COLUMNS else parse_value(v) for k, v in raw.items()}
 
 
 class EpisodeLog:
@@ -104,26 +103,21 @@ class EpisodeLog:
 
     def load(self) -> None:
         """Read the file; a partial last line is cut off the file itself, so appends start from a clean end."""
-        if not self.path.exists():
-            return
-        data = self.path.read_bytes()
+        data = self.path.read_bytes() if self.path.exists() else b""
         complete = _complete(data)
         if complete != data:
             with open(self.path, "r+b") as fh:
                 fh.truncate(len(complete))
-                fh.flush()
                 os.fsync(fh.fileno())
             self.dropped_partial_line = True
-        if complete:
-            self._read(_csv_rows(complete))
-
-    def _read(self, lines: list[list[str]]) -> None:
-        header = lines[0]
+        if not complete:
+            return
+        header, *lines = _csv_rows(complete)
         missing = [c for c in META_COLUMNS if c not in header]
         if missing:
             raise ValueError(f"{self.path} is not an evaluation episodes file (no column {missing[0]!r})")
         self.header = header
-        for lineno, fields in enumerate(lines[1:], start=2):
+        for lineno, fields in enumerate(lines, start=2):
             if len(fields) != len(header):
                 raise ValueError(f"{self.path} line {lineno}: {len(fields)} fields, the header has {len(header)}")
             raw = dict(zip(header, fields, strict=True))
@@ -133,12 +127,12 @@ class EpisodeLog:
                 raise ValueError(f"{self.path} line {lineno}: episode and seed must be integers") from None
             self.rows.setdefault(key, raw)
 
-    def _line_of(self, row: dict[str, Any]) -> tuple[str, dict[str, str]]:
-        """The text to append for ``row`` (with the header first in a new file) and its raw fields."""
-        text = ""
+    def append(self, row: dict[str, Any]) -> None:
+        """Append one episode's row (after the header in a new file), flushed and fsync'd before returning."""
+        lines = []
         if self.header is None:
             self.header = list(row)
-            text = csv_line(self.header)
+            lines.append(self.header)
         elif set(row) != set(self.header):
             extra = sorted(set(row) ^ set(self.header))
             raise ValueError(
@@ -146,15 +140,11 @@ class EpisodeLog:
                 "use a new out_dir"
             )
         raw = {k: format_value(row[k]) for k in self.header}
-        return text + csv_line([raw[k] for k in self.header]), raw
-
-    def append(self, row: dict[str, Any]) -> None:
-        """Append one episode's row, flushed and fsync'd before returning."""
-        text, raw = self._line_of(row)
+        lines.append(list(raw.values()))
         new = self._fd is None and not self.path.exists()
         if self._fd is None:
             self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
-        buf = text.encode("utf-8")
+        buf = csv_text(lines).encode("utf-8")
         while buf:  # one write(2) in practice; a kill between writes leaves a partial line, dropped on load
             n = os.write(self._fd, buf)
             buf = buf[n:]
@@ -173,22 +163,14 @@ class EpisodeLog:
         self.close()
         if self.header is None:
             return
-        header = self.header
-        text = csv_line(header) + "".join(csv_line([self.rows[k][c] for c in header]) for k in sorted(self.rows))
-        atomic_write_text(self.path, text)
-
-    def parsed(self, key: EpisodeKey) -> dict[str, Any]:
-        """The row of ``key`` with typed values."""
-        return typed_row(self.rows[key])
+        rows = ([self.rows[k][c] for c in self.header] for k in sorted(self.rows))
+        atomic_write_text(self.path, csv_text([self.header, *rows]))
 
 
 def read_episodes(path: str | Path) -> list[dict[str, Any]]:
     """The rows of an ``episodes.csv`` with typed values (a partial last line is ignored, the file not changed)."""
-    lines = _csv_rows(_complete(Path(path).read_bytes()))
-    if not lines:
-        return []
-    header = lines[0]
-    return [typed_row(dict(zip(header, fields, strict=True))) for fields in lines[1:]]
+    header, *lines = _csv_rows(_complete(Path(path).read_bytes())) or [[]]
+    return [typed_row(dict(zip(header, fields, strict=True))) for fields in lines]
 
 
 @contextlib.contextmanager
@@ -199,12 +181,9 @@ def folder_lock(out: Path) -> Iterator[None]:
     except ImportError:  # not POSIX: no lock
         yield
         return
-    fh = open(out / LOCK_FILE, "a")  # held for the whole run
-    try:
+    with open(out / LOCK_FILE, "a") as fh:  # held for the whole run
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             raise ValueError(f"another evaluation is writing into {out}") from None
         yield
-    finally:
-        fh.close()
