@@ -10,9 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from avnsi_gym.experiments.evaluate.grid import DEFAULT_ENV_ID, SIM_MODES, TRACK_ENV_ID, Unit
+from avnsi_gym.experiments.evaluate.grid import DEFAULT_ENV_ID, TRACK_ENV_ID, Unit
 from avnsi_gym.experiments.evaluate.log import FILES
 from avnsi_gym.experiments.executor import BACKENDS, one_line
+from avnsi_gym.registration import SIM_MODES
 
 FORMAT_VERSION = 1
 #: arguments a resumed run must share with the folder's earlier runs

@@ -20,7 +20,6 @@ from avnsi_gym.scene.scenarios import SPLITS, load_scenario, scenario_names
 
 DEFAULT_ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 TRACK_ENV_ID = "avnsi_gym/NullSpaceTrack-v0"
-SIM_MODES = ("kinematic", "dynamic")
 SPLIT_PREFIX = "split:"
 FIXED_SPLIT = "fixed"
 #: operators that need a person at a terminal or a GUI: not for batch runs

@@ -26,9 +26,9 @@ Modules: ``plan`` (constants and the job list), ``episode`` (running one job and
 ``report`` (report.md) and ``runner`` (:func:`run_reproduce`).
 """
 
-from avnsi_gym.experiments.reproduce.plan import QUICK_CAMERAS, SIM_MODES, STATS_WINDOW_S, Job
+from avnsi_gym.experiments.reproduce.plan import QUICK_CAMERAS, STATS_WINDOW_S, Job
 from avnsi_gym.experiments.reproduce.report import render_report
 from avnsi_gym.experiments.reproduce.results import ReproduceResults
 from avnsi_gym.experiments.reproduce.runner import run_reproduce
 
-__all__ = ["QUICK_CAMERAS", "SIM_MODES", "STATS_WINDOW_S", "Job", "ReproduceResults", "render_report", "run_reproduce"]
+__all__ = ["QUICK_CAMERAS", "STATS_WINDOW_S", "Job", "ReproduceResults", "render_report", "run_reproduce"]

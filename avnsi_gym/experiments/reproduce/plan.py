@@ -18,7 +18,6 @@ TASK_ENVS = {
     TASK1: ("avnsi_gym/NullSpaceReach-v0", "paper_task1_coworker"),
     TASK2: ("avnsi_gym/NullSpaceTrack-v0", "paper_task2_toolbox"),
 }
-SIM_MODES = ("kinematic", "dynamic")
 #: Task 1 settling times are computed on the first this-many seconds of each run [s]
 STATS_WINDOW_S = 10.0
 #: the paper's ablation figure shows the first 6.5 s [s]

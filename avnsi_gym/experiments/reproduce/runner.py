@@ -15,8 +15,9 @@ from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text, jsona
 from avnsi_gym.experiments.reproduce.aggregate import aggregate
 from avnsi_gym.experiments.reproduce.episode import EpisodeResult, Runs, run_job
 from avnsi_gym.experiments.reproduce.figures import draw_figures
-from avnsi_gym.experiments.reproduce.plan import QUICK_CAMERAS, SIM_MODES, Job, plan
+from avnsi_gym.experiments.reproduce.plan import QUICK_CAMERAS, Job, plan
 from avnsi_gym.experiments.reproduce.report import render_report
+from avnsi_gym.registration import SIM_MODES
 
 
 def _check_arguments(cameras: Any, sim_mode: str, workers: Any) -> None:
