@@ -169,6 +169,32 @@ def test_partial_last_line_is_dropped(baseline, tmp_path):
     assert csv_path.read_bytes() == (out / FILES["episodes"]).read_bytes()
 
 
+@pytest.mark.parametrize("kind", ["binary", "binary_without_newline", "abc", "nan", "inf"])
+def test_a_corrupt_episodes_file_is_refused_naming_file_and_line_and_left_untouched(baseline, tmp_path, kind):
+    """A refused file is left byte for byte (no partial-line truncation first), and a corrupt metric cell is never
+    silently dropped from a mean."""
+    out, _ = baseline
+    work = tmp_path / kind
+    shutil.copytree(out, work)
+    csv_path = work / FILES["episodes"]
+    text = csv_path.read_text()
+    if kind.startswith("binary"):
+        data = text.encode()[:200] + bytes(range(128, 256)) * 10 + (b"\n" if kind == "binary" else b"") + b"tail"
+    else:
+        header, first, *rest = text.splitlines(keepends=True)
+        column = header.split(",").index("min_clearance_m")
+        cells = first.split(",")
+        cells[column] = kind
+        data = (header + ",".join(cells) + "".join(rest)).encode()
+    csv_path.write_bytes(data)
+    with pytest.raises(ValueError) as info:
+        _run(work)
+    assert str(csv_path) in str(info.value)
+    if not kind.startswith("binary"):
+        assert "line 2" in str(info.value) and "min_clearance_m" in str(info.value)
+    assert csv_path.read_bytes() == data
+
+
 def test_resume_with_other_arguments_is_refused(baseline, tmp_path):
     out, _ = baseline
     work = tmp_path / "other_args"

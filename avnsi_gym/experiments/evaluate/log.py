@@ -6,6 +6,7 @@ import contextlib
 import csv
 import io
 import json
+import math
 import os
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
@@ -83,6 +84,20 @@ def typed_row(raw: dict[str, str]) -> dict[str, Any]:
     return {k: int(v) if k in INT_COLUMNS else v if k in META_COLUMNS else parse_value(v) for k, v in raw.items()}
 
 
+def _check_metrics(raw: dict[str, str], where: str) -> None:
+    """Every summary cell must read back as empty, a bool or a finite number: a corrupt cell would silently drop
+    out of a mean while the episode still counts."""
+    for column, cell in raw.items():
+        if column in META_COLUMNS:
+            continue
+        v = parse_value(cell)
+        if isinstance(v, str) or (isinstance(v, float) and not math.isfinite(v)):
+            raise ValueError(
+                f"{where}: column {column!r} holds {cell[:40]!r}, not a finite number; delete that line to run the "
+                "episode again"
+            )
+
+
 class EpisodeLog:
     """``episodes.csv``: read (dropping a partial last line), append durably, rewrite in canonical order."""
 
@@ -102,21 +117,40 @@ class EpisodeLog:
         return self.path.exists() and self.path.stat().st_size > 0
 
     def load(self) -> None:
-        """Read the file; a partial last line is cut off the file itself, so appends start from a clean end."""
+        """Read and check the file; only then is a partial last line cut off the file itself (so appends start
+        from a clean end). A file that is refused is left byte for byte as it was."""
         data = self.path.read_bytes() if self.path.exists() else b""
         complete = _complete(data)
+        if complete:
+            self._parse(complete)
         if complete != data:
+            self._check_partial_line(data[len(complete) :])
             with open(self.path, "r+b") as fh:
                 fh.truncate(len(complete))
                 os.fsync(fh.fileno())
             self.dropped_partial_line = True
-        if not complete:
-            return
-        header, *lines = _csv_rows(complete)
+
+    def _check_partial_line(self, tail: bytes) -> None:
+        """A writer killed mid-line leaves the start of a text row; anything else is not ours to cut off."""
+        for cut in range(4):  # the kill may split a multi-byte character
+            try:
+                text = tail[: len(tail) - cut].decode("utf-8")
+                break
+            except UnicodeDecodeError:
+                continue
+        else:
+            text = "\0"
+        if "\0" in text:
+            raise ValueError(f"{self.path} ends in {len(tail)} bytes that are not text; move it away to start afresh")
+
+    def _parse(self, complete: bytes) -> None:
+        try:
+            header, *lines = _csv_rows(complete)
+        except (UnicodeDecodeError, csv.Error) as exc:
+            raise ValueError(f"{self.path} is not a text CSV file ({exc}); move it away to start afresh") from None
         missing = [c for c in META_COLUMNS if c not in header]
         if missing:
             raise ValueError(f"{self.path} is not an evaluation episodes file (no column {missing[0]!r})")
-        self.header = header
         for lineno, fields in enumerate(lines, start=2):
             if len(fields) != len(header):
                 raise ValueError(f"{self.path} line {lineno}: {len(fields)} fields, the header has {len(header)}")
@@ -125,7 +159,9 @@ class EpisodeLog:
                 key = self.key_of(raw)
             except ValueError:
                 raise ValueError(f"{self.path} line {lineno}: episode and seed must be integers") from None
+            _check_metrics(raw, f"{self.path} line {lineno}")
             self.rows.setdefault(key, raw)
+        self.header = header
 
     def append(self, row: dict[str, Any]) -> None:
         """Append one episode's row (after the header in a new file), flushed and fsync'd before returning."""
