@@ -11,6 +11,7 @@ import sys
 import textwrap
 import threading
 import time
+from pathlib import Path
 
 import matplotlib
 
@@ -211,3 +212,41 @@ def test_killed_writer_leaves_the_old_file_intact(target):
         if proc.poll() is None:
             proc.kill()
     assert target.read_text() == OLD
+
+
+def test_temporaries_of_a_killed_writer_are_removed_by_the_next_run(tmp_path):
+    """A writer killed by SIGKILL cannot clean up; the next command in that folder removes what it left (only
+    temporaries whose process is gone: a live writer's file stays)."""
+    import signal
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, time; from avnsi_gym.experiments.io import TempBeside; "
+        "t = TempBeside(sys.argv[1] + '/fig.png', suffix='.png'); print(t.path, flush=True); time.sleep(60)"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    stale = Path(proc.stdout.readline().strip())
+    live = aio.TempBeside(tmp_path / "other.json")  # this process's: alive
+    assert aio.remove_stale_temporaries(tmp_path) == []  # the writer is still running
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert stale.exists()
+    assert aio.remove_stale_temporaries(tmp_path) == [stale] and not stale.exists()
+    assert live.path.exists()
+    (tmp_path / ".user-file").write_text("not ours")
+    assert aio.remove_stale_temporaries(tmp_path) == [] and (tmp_path / ".user-file").exists()
+    live.discard()
+
+
+def test_recorded_video_respects_the_umask(tmp_path):
+    import os
+
+    from avnsi_gym.experiments.run import run_episode
+
+    old = os.umask(0o027)
+    try:
+        run_episode("avnsi_gym/NullSpaceReach-v0", max_steps=3, record=str(tmp_path / "v.mp4"))
+    finally:
+        os.umask(old)
+    assert (tmp_path / "v.mp4").stat().st_mode & 0o777 == 0o640

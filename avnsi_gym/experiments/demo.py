@@ -10,7 +10,7 @@ import numpy as np
 from tqdm import tqdm
 
 from avnsi_gym.experiments import plots
-from avnsi_gym.experiments.io import atomic_write_json
+from avnsi_gym.experiments.io import atomic_write_json, remove_stale_temporaries
 from avnsi_gym.experiments.rollout import Trajectory, rollout, settling_time_s
 from avnsi_gym.operators import make_operator
 
@@ -50,6 +50,7 @@ def run_demo(
         raise ValueError(f"--duration must be positive seconds, got {duration_s}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out)
     runs: dict[str, Trajectory] = {}
     env_info: dict[str, Any] = {}
     max_steps = None

@@ -11,13 +11,11 @@ import contextlib
 import json
 import math
 import os
-import tempfile
+import re
+import secrets
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
-
-_UMASK = os.umask(0)
-os.umask(_UMASK)
 
 
 def _fsync(path: str | Path) -> None:
@@ -34,22 +32,52 @@ def fsync_dir(path: str | Path) -> None:
         _fsync(path)
 
 
+_TEMP_MARK = "avnsi-tmp-"  #: temporary names: .<target>.avnsi-tmp-<pid>-<random><suffix>
+_TEMP_NAME = re.compile(r"^\..+\." + _TEMP_MARK + r"(\d+)-")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder: str | Path, recursive: bool = False) -> list[Path]:
+    """Remove the temporary files that a killed writer (its process gone) left in ``folder``; returns them."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    removed = []
+    for path in folder.rglob(".*") if recursive else folder.glob(".*"):
+        m = _TEMP_NAME.match(path.name)
+        if m and path.is_file() and not _alive(int(m.group(1))):
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    return removed
+
+
 class TempBeside:
-    """A hidden temporary file in the folder of ``target`` (mode as the umask gives ordinary files) that becomes
+    """A hidden temporary file in the folder of ``target`` (mode 0666 less the process's umask) that becomes
     ``target`` on :meth:`commit` or disappears on :meth:`discard`. ``suffix`` ends its name (a format's extension
     where the writer picks the format by name)."""
 
     def __init__(self, target: str | Path, suffix: str = ".tmp"):
         self.target = Path(target)
         self.target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.target.name}.", suffix=suffix, dir=self.target.parent)
-        os.close(fd)
-        self.path = Path(tmp)
-        try:
-            os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; results are ordinary files
-        except BaseException:
-            self.discard()
-            raise
+        for _ in range(100):  # a random name that does not exist yet (O_EXCL)
+            tmp = self.target.parent / f".{self.target.name}.{_TEMP_MARK}{os.getpid()}-{secrets.token_hex(4)}{suffix}"
+            try:
+                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the kernel applies the umask
+            except FileExistsError:
+                continue
+            os.close(fd)
+            self.path = tmp
+            return
+        raise FileExistsError(f"no free temporary name beside {self.target}")
 
     def commit(self) -> Path:
         """fsync the temporary file and rename it over the target; returns the target."""

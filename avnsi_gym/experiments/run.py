@@ -9,7 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from avnsi_gym.experiments.io import TempBeside
+from avnsi_gym.experiments.io import TempBeside, remove_stale_temporaries
 from avnsi_gym.experiments.rollout import rollout
 from avnsi_gym.operators import make_operator
 
@@ -48,6 +48,7 @@ class VideoRecorder:
         self.path = Path(path)
         if self.path.suffix.lower() not in (".mp4", ".gif"):
             raise ValueError(f"--record needs a .mp4 or .gif path, got {self.path}")
+        remove_stale_temporaries(self.path.parent)
         self._temp = TempBeside(self.path, suffix=self.path.suffix)  # imageio picks the format by the suffix
         kwargs = {"fps": fps}
         if self.path.suffix.lower() == ".mp4":

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from avnsi_gym.config import ConfigError, build_config, field, list_presets, read_yaml, source_path
-from avnsi_gym.experiments.io import atomic_path, atomic_write_json, atomic_write_text
+from avnsi_gym.experiments.io import atomic_path, atomic_write_json, atomic_write_text, remove_stale_temporaries
 from avnsi_gym.operators.policy import RESIDUAL_BASES
 
 ALGOS = ("PPO", "SAC")
@@ -428,6 +428,7 @@ def run_training(
     tc = cfg.train
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out, recursive=True)
     found = _check_run_folder(cfg, out, resume)
 
     import torch

@@ -20,7 +20,7 @@ from avnsi_gym.experiments.evaluate.grid import (
 from avnsi_gym.experiments.evaluate.log import DEFAULT_OUT_DIR, FILES, EpisodeLog, folder_lock
 from avnsi_gym.experiments.evaluate.summary import collect_cells, summarise, summary_csv, summary_md
 from avnsi_gym.experiments.executor import execute, import_ray
-from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text
+from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text, remove_stale_temporaries
 
 
 def _run_episodes(log: EpisodeLog, todo: list[Job], total: int, run: Settings, progress: bool) -> None:
@@ -98,6 +98,7 @@ def run_evaluation(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with folder_lock(out):
+        remove_stale_temporaries(out)
         log = EpisodeLog(out / FILES["episodes"])
         stored = check_and_merge_arguments(out / FILES["arguments"], args, log.has_rows())
         log.load()

@@ -11,7 +11,7 @@ import numpy as np
 from tqdm import tqdm
 
 from avnsi_gym.experiments.executor import default_workers, execute
-from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text, jsonable
+from avnsi_gym.experiments.io import atomic_write_json, atomic_write_text, jsonable, remove_stale_temporaries
 from avnsi_gym.experiments.reproduce.aggregate import aggregate
 from avnsi_gym.experiments.reproduce.episode import EpisodeResult, Runs, run_job
 from avnsi_gym.experiments.reproduce.figures import draw_figures
@@ -66,6 +66,7 @@ def run_reproduce(
     cameras = int(min(cameras, QUICK_CAMERAS) if quick else cameras)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out)
     jobs, durations = plan(cameras, sim_mode, quick)
     workers = min(workers or default_workers(), len(jobs))
     runs = execute_jobs(jobs, workers, progress)
