@@ -89,7 +89,6 @@ def test_self_repulsion_pushes_close_links_apart():
         world = env.unwrapped.world
         q = np.array([-0.67, -1.13, 0.68, 0.02, -2.27, 0.0])  # the wrist folded back next to the forearm
         world.set_q(q)
-        env.unwrapped._update_safety()
         before = world.self_collision_distance_m(0.1)
         assert before < 0.05
         op = make_operator("repulsive", env, overrides={"influence_m": 0.01, "nominal_gain_1_s": 0.0})

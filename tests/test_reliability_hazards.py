@@ -227,7 +227,7 @@ def test_bad_initial_depth_estimate_in_the_env(factor, seed):
         base = env.unwrapped
         c = base.controller
         tz_reset, tk_reset = c.theta_z_hat.copy(), c.theta_k_hat.copy()
-        c.theta_z_hat = factor * base._theta_z_true
+        c.theta_z_hat = factor * base.theta_z_true
         run = Checked(env, theta_z0=tz_reset, theta_k0=tk_reset)
         run.run(450)
         assert run.errors()[-30:].max() < 5.0, "the loop must recover from a bad depth estimate"

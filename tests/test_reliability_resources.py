@@ -45,7 +45,7 @@ def rss_mb() -> float:
 
 
 def client_id(env) -> int:
-    return env.unwrapped.world.client._client
+    return env.unwrapped.world.client_id
 
 
 def _cycle(i: int) -> None:

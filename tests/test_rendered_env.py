@@ -71,13 +71,13 @@ def test_a_lost_marker_is_searched_where_it_was_with_backed_off_full_frames():
         for _ in range(90):  # converged
             _, _, _, _, info = env.step(np.zeros(6))
         base = env.unwrapped
-        last = np.array(base._sensor_info["printed_centre_px"])
+        last = np.array(base.sensor_info["printed_centre_px"])
         r = base.feature_position_m()
         blocker = base.world.add_box_obstacle(r + 0.4 * (base.true_camera.position_m - r), (0.15, 0.15, 0.15))
         full = []
         for k in range(120):
             _, _, _, _, info = env.step(np.zeros(6))
-            si = base._sensor_info
+            si = base.sensor_info
             assert not info["feature_visible"] and not si["detected"]
             windows = [w for w in si["rois"] if w[2] < base.true_camera.width_px]
             assert len(windows) == 1  # the window around the last detection, every lost tick
@@ -89,7 +89,7 @@ def test_a_lost_marker_is_searched_where_it_was_with_backed_off_full_frames():
         base.world.client.removeBody(blocker)
         base.world.obstacle_ids.remove(blocker)
         env.step(np.zeros(6))
-        assert base._sensor_info["detected"] and not base._sensor_info["full_frame"]  # found in the window
+        assert base.sensor_info["detected"] and not base.sensor_info["full_frame"]  # found in the window
     finally:
         env.close()
 

@@ -34,7 +34,7 @@ import gymnasium as gym  # noqa: E402
 import avnsi_gym  # noqa: E402,F401  (registers the env IDs)
 from avnsi_gym.experiments.io import atomic_write_json  # noqa: E402
 from avnsi_gym.operators import make_operator  # noqa: E402
-from avnsi_gym.sim.world import _quiet_c_stdout  # noqa: E402
+from avnsi_gym.sim.world import quiet_c_stdout  # noqa: E402
 
 ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 SCENARIO = "paper_task1_coworker"
@@ -44,7 +44,7 @@ FULL_FRAME_SENSOR = {"roi_min_px": 4096, "roi_max_px": 4096}
 def episode(operator: str, seed: int, ticks: int, sensor: dict | None = None) -> dict:
     """One rendered Task 1 episode; detection error statistics and its speed."""
     kw = {"sensor": sensor} if sensor is not None else {}
-    with _quiet_c_stdout():
+    with quiet_c_stdout():
         env = gym.make(ENV_ID, camera_mode="rendered", scenario=SCENARIO, **kw)
     try:
         obs, info = env.reset(seed=seed)
@@ -79,7 +79,7 @@ def episode(operator: str, seed: int, ticks: int, sensor: dict | None = None) ->
 
 
 def full_frame_steps_per_s(seed: int, ticks: int) -> float:
-    with _quiet_c_stdout():
+    with quiet_c_stdout():
         env = gym.make(ENV_ID, camera_mode="rendered", scenario=SCENARIO, sensor=FULL_FRAME_SENSOR)
     try:
         env.reset(seed=seed)

@@ -6,11 +6,11 @@
   wrappers) in ``kinematic`` and ``dynamic`` mode on the ``empty`` and ``clutter`` scenarios, random
   actions from a seeded ``numpy.random.Generator`` drawn before timing; only ``step()`` is timed
   (a reset at an episode end falls outside the clock);
-* the bare PyBullet work of the same ticks without the env: a separate ``BulletWorld`` with the same
-  obstacles replays the env's recorded joint trajectory (kinematic) or joint-velocity commands
-  (dynamic) through the same PyBullet calls, called on the ``pybullet`` module directly with every
-  argument list built before timing, and the per-repeat ratio env tick time / bare tick time (1.0
-  would be an env that costs nothing above PyBullet; the target is <= 1.5);
+* the bare sim work of the same ticks without the env: a separate ``BulletWorld`` with the same
+  obstacles replays the env's recorded joint-velocity commands through the env's own per-tick sim
+  calls (``avnsi_gym.envs.plant.Plant``: marker Jacobian, scripted obstacles and arm step, marker pose,
+  proximity reading), and the per-repeat ratio env tick time / bare tick time (1.0 would be an env whose
+  controller, sensor, safety monitor, observation and info cost nothing; the target is <= 1.5);
 * ``reset()`` time;
 * the numpy control law alone (``controller.observe`` + ``controller.command``) per tick, replayed
   on inputs recorded from an episode, starting from a copy of the controller right after reset;
@@ -41,7 +41,9 @@ import gymnasium as gym
 import numpy as np
 
 import avnsi_gym  # noqa: F401  (registers the env IDs)
+from avnsi_gym.envs.plant import Plant
 from avnsi_gym.robot import ur5
+from avnsi_gym.scene.layout import Scene
 from avnsi_gym.sim import BulletWorld
 from avnsi_gym.sim.world import pybullet  # imported there with PyBullet's build-time banner silenced
 
@@ -156,7 +158,7 @@ def _ratio_key(mode: str, scenario: str) -> str:
 
 
 # -- helpers -------------------------------------------------------------------------------
-from avnsi_gym.sim.world import _quiet_c_stdout  # noqa: E402  (C-level prints of PyBullet clients)
+from avnsi_gym.sim.world import quiet_c_stdout as _quiet_c_stdout  # noqa: E402  (C-level prints of PyBullet clients)
 
 
 def _version(dist: str) -> str | None:
@@ -275,125 +277,52 @@ def _warm(env: gym.Env, rng: np.random.Generator, n: int = 5) -> None:
 
 # -- bare PyBullet tick --------------------------------------------------------------------
 class _BareTick:
-    """The PyBullet calls of one env tick, on a separate BulletWorld holding the same obstacles.
+    """The sim work of one env tick without the env: the env's own per-tick sim calls (``Plant``) on a
+    separate BulletWorld holding the same obstacles (``Scene``), with no controller, sensor, safety
+    monitor, observation or info.
 
-    Per tick, as ``NullSpaceEnv.step`` does them: ``calculateJacobian`` of the marker; scripted
-    obstacles moved (``resetBasePositionAndOrientation`` + ``resetBaseVelocity``); kinematic
-    ``resetJointStatesMultiDof``, or dynamic ``setJointMotorControlArray`` + ``physics_substeps`` x
-    ``stepSimulation`` + ``getJointStates``; ``getLinkState`` of the marker; one ``getClosestPoints``
-    per object (clearance radius) and per body part (SSM radius), plus ``getLinkState`` +
-    ``getMatrixFromQuaternion`` + ``calculateJacobian`` when a person is in range; the self-collision
-    ``getClosestPoints`` of links three or more apart; dynamic with people: ``getContactPoints``.
+    Per tick, as ``NullSpaceEnv.step`` makes them: ``Plant.jacobian`` (the marker Jacobian); ``Plant.advance``
+    (the scripted obstacles moved, then ``step_kinematic`` or ``step_dynamic`` under the recorded command);
+    ``Plant.marker_pose``; ``Plant.proximity`` (one closest-point query per object and per body part, the
+    robot-point velocity toward the nearest person, contact forces in dynamic mode with people, the
+    self-collision query).
     """
 
     def __init__(self, env: gym.Env):
         u = env.unwrapped
-        self.mode = u.sim_mode
-        self.substeps = u.physics_substeps
         self.dt_s = u.dt_s
-        self.R = u.config.clearance_query_radius_m
-        self.ssm_R = u.safety_config.ssm_query_radius_m
-        self.r_self = u.safety_config.self_collision_radius_m
         self.world = BulletWorld()
-        if self.mode == "dynamic":
-            self.world.configure_dynamics(self.dt_s / self.substeps)
-        self.objects: list[int] = []
-        self.humans: list[int] = []
-        self.moving: list[tuple[int, Any]] = []
+        if u.sim_mode == "dynamic":
+            self.world.configure_dynamics(u.dt_s / u.physics_substeps)
+        self.scene = Scene(self.world, u.scenario, u.scenario_split, u.safety_config)
+        R = u.config.clearance_query_radius_m
+        self.plant = Plant(self.world, self.scene, u.dt_s, u.sim_mode, u.physics_substeps, R, u.safety_config)
 
     def load_obstacles(self, env: gym.Env) -> None:
         """Copy the env's current episode layout (call after its reset)."""
-        w = self.world
-        w.clear_obstacles()
-        self.objects, self.humans, self.moving = [], [], []
-        for inst in env.unwrapped.obstacles:
-            o = inst.spec
-            body = w.add_obstacle_spec(o, inst.position(0.0))
-            (self.humans if o.body_region else self.objects).append(body)
-            if inst.moving:
-                self.moving.append((body, inst))
+        self.scene.build([inst.spec for inst in env.unwrapped.obstacles])
 
     def run(self, rec: dict[str, Any]) -> Pair:
-        """Ticks/s replaying a recorded env run (``_step_loop(record=True)``)."""
-        w = self.world
-        qs, us, segments = rec["q"], rec["u"], rec["segments"]
-        n = len(qs)
+        """Ticks/s replaying a recorded env run (``_step_loop(record=True)``): its commands from its start poses."""
+        us, segments = rec["u"], rec["segments"]
+        n = len(us)
         bounds = [s for s, _ in segments] + [n]
-        jac_q: list[list[float]] = []  # the env's Jacobian is taken at q before the tick
-        moves: list[list[tuple]] = []
-        for k, (start, q0) in enumerate(segments):
-            prev = q0
-            for i in range(start, bounds[k + 1]):
-                jac_q.append(prev.tolist())
-                prev = qs[i]
-                t = (i - start + 1) * self.dt_s
-                moves.append(
-                    [
-                        (body, inst.position(t).tolist(), w._obstacle_orn[body], inst.velocity(t).tolist())
-                        for body, inst in self.moving
-                    ]
-                )
-        args = {
-            "jac_q": jac_q,
-            "moves": moves,
-            "reset": [[[v] for v in q] for q in qs],
-            "u": [u.tolist() for u in us],
-        }
         clock = _Clock()
         for k, (start, q0) in enumerate(segments):
-            w.set_q(q0)
+            self.world.set_q(q0)
             with clock:
-                self._ticks(range(start, bounds[k + 1]), args)
+                self._ticks(us[start : bounds[k + 1]])
         return clock.rate(n)
 
-    def _ticks(self, ticks: range, args: dict[str, list]) -> None:
-        w, p = self.world, pybullet
-        cid = w.client._client
-        robot, marker, joints = w.robot_id, w.marker_link, list(w.joint_ids)
-        links = list(w.link_ids)
-        pairs = [(links[j], links[i]) for i in range(len(links)) for j in range(i + 3, len(links))]
-        if self.r_self <= 0:
-            pairs = []
-        zero3, zeros6, zero_v = [0.0, 0.0, 0.0], [0.0] * len(joints), [[0.0]] * len(joints)
-        efforts = ur5.MAX_JOINT_EFFORT_NM.tolist()
-        jac_q, moves, reset_args, u_args = args["jac_q"], args["moves"], args["reset"], args["u"]
-        dynamic = self.mode == "dynamic"
-        objects, humans, substeps = self.objects, self.humans, self.substeps
-        R, ssm_R, r_self = self.R, self.ssm_R, self.r_self
-        calc_jac, reset_multi = p.calculateJacobian, p.resetJointStatesMultiDof
-        motors, step_sim, joint_states = p.setJointMotorControlArray, p.stepSimulation, p.getJointStates
-        link_state, closest, contacts = p.getLinkState, p.getClosestPoints, p.getContactPoints
-        reset_base, reset_vel, mat = p.resetBasePositionAndOrientation, p.resetBaseVelocity, p.getMatrixFromQuaternion
-        vel_ctl = p.VELOCITY_CONTROL
-        for i in ticks:
-            calc_jac(robot, marker, zero3, jac_q[i], zeros6, zeros6, physicsClientId=cid)
-            for body, pos, orn, vel in moves[i]:
-                reset_base(body, pos, orn, physicsClientId=cid)
-                reset_vel(body, vel, zero3, physicsClientId=cid)
-            if dynamic:
-                motors(robot, joints, vel_ctl, targetVelocities=u_args[i], forces=efforts, physicsClientId=cid)
-                for _ in range(substeps):
-                    step_sim(physicsClientId=cid)
-                joint_states(robot, joints, physicsClientId=cid)
-            else:
-                reset_multi(robot, joints, reset_args[i], zero_v, physicsClientId=cid)
-            link_state(robot, marker, computeForwardKinematics=True, physicsClientId=cid)
-            for body in objects:
-                closest(robot, body, R, physicsClientId=cid)
-            near = None
-            for body in humans:
-                pts = closest(robot, body, ssm_R, physicsClientId=cid)
-                if pts and near is None:
-                    near = pts[0]
-            if near is not None:  # the env's robot-point velocity toward the person
-                link = near[3] if near[3] >= 0 else links[0]
-                st = link_state(robot, link, computeForwardKinematics=True, physicsClientId=cid)
-                mat(st[1], physicsClientId=cid)
-                calc_jac(robot, link, zero3, jac_q[i], zeros6, zeros6, physicsClientId=cid)
-            for la, lb in pairs:
-                closest(robot, robot, r_self, la, lb, physicsClientId=cid)
-            if dynamic and humans:
-                contacts(bodyA=robot, physicsClientId=cid)
+    def _ticks(self, commands: list[np.ndarray]) -> None:
+        plant, dt = self.plant, self.dt_s
+        t = 0.0
+        for u in commands:
+            plant.jacobian()
+            plant.advance(u, t + dt)
+            t += dt
+            plant.marker_pose()
+            plant.proximity()
 
     def close(self) -> None:
         self.world.close()

@@ -1,16 +1,20 @@
 """Safety monitor: per-step clearance, contact, ISO/TS 15066 separation and force checks, and the
-episode summary. It takes distances and forces; it does not know PyBullet."""
+episode summary. It takes distances, velocities and forces; it does not know PyBullet."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import operator
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from avnsi_gym.config import ConfigError, field
+from avnsi_gym.robot import ur5
+from avnsi_gym.safety.body import BodyPart
 from avnsi_gym.scene.scenarios import BODY_REGIONS
 
 
@@ -65,6 +69,50 @@ class SafetyConfig:
             + self.ssm_robot_uncertainty_m
         )
 
+    def body_part(self, region: str, moving: bool) -> BodyPart:
+        """A person's body part of ``region`` with this config's force limits (transient if it ``moving``)."""
+        return BodyPart(region, getattr(self.permissible_force_n, region), moving, self.transient_force_factor)
+
+
+class Clearance(Protocol):
+    """The nearest obstacle point of one robot link (e.g. ``avnsi_gym.sim.ClosestPoint``)."""
+
+    link: int  #: the sim's link id
+    obstacle: int  #: the sim's body id of the obstacle, -1 for none in range
+    distance_m: float  #: signed; negative = penetration
+
+
+@dataclass(slots=True)
+class PersonProximity:
+    """The robot point nearest to any part of a person, and how that point moves."""
+
+    distance_m: float
+    point_on_robot_m: np.ndarray
+    point_on_person_m: np.ndarray
+    robot_point_velocity_m_s: np.ndarray
+
+
+@dataclass(slots=True)
+class ProximityReading:
+    """What the sim reports for one tick's safety check."""
+
+    clearances: Sequence[Clearance]  #: per moving link, from the proximal link to the distal one
+    self_distance_m: float | None  #: nearest pair of links three or more apart; None: not checked
+    person: PersonProximity | None  #: None: nobody within the SSM query radius
+    contact_forces_n: Mapping[int, float] | None  #: summed normal force per obstacle body; None: not measured
+
+
+def approach_speed_m_s(person: PersonProximity) -> float:
+    """Speed of the nearest robot point toward the person [m/s] (negative: moving away)."""
+    n = person.point_on_person_m - person.point_on_robot_m
+    n = n / max(math.sqrt(float(n @ n)), 1e-9)
+    return float(person.robot_point_velocity_m_s @ n)
+
+
+_BY_DISTANCE = operator.attrgetter("distance_m")
+#: ``ndarray.max()`` / ``.sum()`` of a 1-d array without their Python wrappers (every tick)
+_max, _sum = np.maximum.reduce, np.add.reduce
+
 
 @dataclass
 class StepSafety:
@@ -88,14 +136,33 @@ class StepSafety:
 
 
 class SafetyMonitor:
-    """Accumulates per-step safety and task figures into ``info["episode_safety"]``."""
+    """Assesses each tick's safety and accumulates per-step safety and task figures into ``info["episode_safety"]``.
 
-    def __init__(self, config: SafetyConfig, dt_s: float):
+    Args:
+        config: margins and ISO/TS 15066 parameters.
+        dt_s: control period [s].
+        link_ids: the sim's ids of the moving links, proximal first (reported as indices 0..5).
+        joint_limit_rad: symmetric joint limit for the joint-limit margin.
+    """
+
+    def __init__(
+        self,
+        config: SafetyConfig,
+        dt_s: float,
+        link_ids: Sequence[int] = tuple(range(ur5.N_JOINTS)),
+        joint_limit_rad: float = ur5.JOINT_LIMIT_RAD,
+    ):
         self.config = config
         self.dt_s = dt_s
+        self.joint_limit_rad = joint_limit_rad
+        self._link_index = {link: i for i, link in enumerate(link_ids)}
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, obstacle_ids: Sequence[int] = (), people: Mapping[int, BodyPart] | None = None) -> None:
+        """Start an episode among these obstacles (sim body ids, reported by index; -1 for none) and people
+        (body id -> :class:`BodyPart`, the parts whose contact forces count)."""
+        self._obstacle_index = {body: i for i, body in enumerate(obstacle_ids)}
+        self._people = dict(people or {})
         self._n = 0
         self._collision_events = 0
         self._contact_steps = 0
@@ -112,28 +179,40 @@ class SafetyMonitor:
         self._left_image = False
         self._q_prev: np.ndarray | None = None
 
-    def evaluate(
-        self,
-        min_clearance_m: float,
-        closest_link: int,
-        closest_obstacle: int,
-        self_distance_m: float,
-        q: np.ndarray,
-        q_limit_rad: float,
-        ssm_separation_m: float,
-        ssm_required_m: float,
-        force_ratio: float,
-    ) -> StepSafety:
+    def separation_m(self, person: PersonProximity | None) -> tuple[float, float]:
+        """ISO/TS 15066 speed and separation monitoring: (separation, protective separation required) [m].
+
+        Nobody within the SSM query radius: (that radius, 0).
+        """
+        if person is None:
+            return self.config.ssm_query_radius_m, 0.0
+        return person.distance_m, self.config.protective_separation_m(approach_speed_m_s(person))
+
+    def force_ratio(self, contact_forces_n: Mapping[int, float]) -> float:
+        """Largest contact force on a person over that body part's permissible force (0: none)."""
+        ratio = 0.0
+        for body, part in self._people.items():
+            f = contact_forces_n.get(body, 0.0)
+            if f > 0:
+                ratio = max(ratio, part.force_ratio(f))
+        return ratio
+
+    def assess(self, reading: ProximityReading, q: np.ndarray) -> StepSafety:
+        """This tick's safety from the sim's proximity reading and the joint angles ``q`` [rad]."""
         cfg = self.config
+        best = min(reading.clearances, key=_BY_DISTANCE)
+        min_clearance_m = best.distance_m
         in_collision = min_clearance_m < 0.0
-        self_collision = self_distance_m < cfg.self_collision_radius_m
-        margin = q_limit_rad - float(np.abs(q).max())
+        self_collision = reading.self_distance_m is not None and reading.self_distance_m < cfg.self_collision_radius_m
+        margin = self.joint_limit_rad - float(_max(np.abs(q)))
+        ssm_separation_m, ssm_required_m = self.separation_m(reading.person)
         violation = ssm_separation_m < ssm_required_m
         cost = 1.0 if (in_collision or self_collision or min_clearance_m < cfg.safety_margin_m) else 0.0
+        forces = reading.contact_forces_n
         return StepSafety(
             float(min_clearance_m),
-            int(closest_link),
-            int(closest_obstacle),
+            self._link_index[best.link],  # 0..5 = shoulder .. wrist 3
+            self._obstacle_index.get(best.obstacle, -1),  # index in the episode's obstacles, -1 = none
             bool(in_collision),
             float(max(-min_clearance_m, 0.0)),
             bool(self_collision),
@@ -141,7 +220,7 @@ class SafetyMonitor:
             float(ssm_separation_m),
             float(ssm_required_m),
             bool(violation),
-            float(force_ratio),
+            float(0.0 if forces is None else self.force_ratio(forces)),
             cost,
         )
 
@@ -154,6 +233,7 @@ class SafetyMonitor:
         q: np.ndarray,
         feature_visible: bool,
     ) -> None:
+        """Add one tick (its safety, task error, null-space leak, intent and joint angles) to the episode."""
         self._n += 1
         contact = s.in_collision
         if contact:
@@ -170,7 +250,7 @@ class SafetyMonitor:
         self._max_leak = max(self._max_leak, float(null_space_leak))
         self._effort += math.sqrt(float(d_rad_s @ d_rad_s)) * self.dt_s
         if self._q_prev is not None:
-            self._travel += float(np.abs(q - self._q_prev).sum())
+            self._travel += float(_sum(np.abs(q - self._q_prev)))
         self._q_prev = np.array(q, dtype=float)
         self._left_image = self._left_image or not feature_visible
 

@@ -9,11 +9,14 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from avnsi_gym.config import ConfigError, field, list_presets, load_config, looks_like_path, preset_path
+
+if TYPE_CHECKING:
+    from avnsi_gym.safety.body import BodyPart
 
 SHAPES = ("box", "cylinder", "capsule", "sphere")
 SPLITS = ("train", "heldout")
@@ -207,10 +210,11 @@ class ScenarioSpec:
 
 @dataclass
 class ObstacleInstance:
-    """An obstacle of one episode (after random draws)."""
+    """An obstacle of one episode (after random draws); a part of a person carries its body part and limits."""
 
     spec: ObstacleSpec
     body_id: int = -1
+    body_part: BodyPart | None = None
 
     def position(self, t_s: float) -> np.ndarray:
         base = np.asarray(self.spec.position_m, dtype=float)

@@ -8,6 +8,7 @@ import functools
 import math
 import os
 import sys
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -15,7 +16,7 @@ import numpy as np
 
 
 @contextlib.contextmanager
-def _quiet_c_stdout(streams=(sys.stdout,)):
+def quiet_c_stdout(streams=(sys.stdout,)):
     """Silence what PyBullet's C code prints ("pybullet build time", "argv[0]="), so that a command's own
     output (e.g. ``--json``) stays clean. Python-level writes are flushed first."""
     fds = []
@@ -43,7 +44,7 @@ def _quiet_c_stdout(streams=(sys.stdout,)):
         os.close(devnull)
 
 
-with _quiet_c_stdout((sys.stdout, sys.stderr)):
+with quiet_c_stdout((sys.stdout, sys.stderr)):
     import pybullet
 from pybullet_utils.bullet_client import BulletClient  # noqa: E402
 
@@ -64,6 +65,7 @@ ARM_LEVER_M = 1.0
 _SAMPLES = np.linspace(0.0, 1.0, 6)
 _PAIR_I = np.array([i for i, _ in SELF_PAIRS])
 _PAIR_J = np.array([j for _, j in SELF_PAIRS])
+_sum = np.add.reduce  #: ``ndarray.sum()`` of a 1-d array without its Python wrapper (the hot path)
 
 
 class SurfacePair(NamedTuple):
@@ -75,6 +77,47 @@ class SurfacePair(NamedTuple):
     point_on_link_m: np.ndarray
     point_on_obstacle_m: np.ndarray
     normal: np.ndarray  #: unit vector from the obstacle toward the link (the way out)
+
+
+def _decode(body: int, pt: tuple) -> SurfacePair:
+    """A :class:`SurfacePair` from a PyBullet closest-point tuple of the robot (body A) and ``body``."""
+    return SurfacePair(pt[3], body, pt[8], np.array(pt[5]), np.array(pt[6]), np.array(pt[7]))
+
+
+def _distance(hit: tuple[int, tuple]) -> float:
+    return hit[1][8]
+
+
+class ClosestHits:
+    """What one closest-point sweep found: the (moving link, obstacle body) pairs within its radius.
+
+    The points are kept as PyBullet returned them and decoded to :class:`SurfacePair` on demand: a tick
+    reads every distance but the geometry of one or two pairs only.
+    """
+
+    __slots__ = ("_hits",)
+
+    def __init__(self, hits: list[tuple[int, tuple]]):
+        self._hits = hits  #: (obstacle body, PyBullet closest-point tuple), in query order
+
+    def __len__(self) -> int:
+        return len(self._hits)
+
+    def __bool__(self) -> bool:
+        return bool(self._hits)
+
+    def pairs(self) -> list[SurfacePair]:
+        """Every pair, in query order (obstacle by obstacle)."""
+        return [_decode(body, pt) for body, pt in self._hits]
+
+    def nearest(self) -> SurfacePair | None:
+        """The pair with the smallest distance (the first of equals), or ``None`` if nothing is in range."""
+        if not self._hits:
+            return None
+        return _decode(*min(self._hits, key=_distance))
+
+
+NO_HITS = ClosestHits([])  #: a sweep over no bodies
 
 
 @dataclass
@@ -99,7 +142,7 @@ class BulletWorld:
                 "render_mode='human' opens the PyBullet GUI, which needs an X display: DISPLAY is not set "
                 "(run under xvfb-run, or use render_mode='rgb_array')"
             )
-        with _quiet_c_stdout():
+        with quiet_c_stdout():
             self.client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self._closed = False
         c = self.client
@@ -142,6 +185,8 @@ class BulletWorld:
         self._jacobian = bind(pybullet.calculateJacobian, self.robot_id, physicsClientId=cid)
         self._closest = bind(pybullet.getClosestPoints, self.robot_id, physicsClientId=cid)
         self._step_sim = bind(pybullet.stepSimulation, physicsClientId=cid)
+        self._reset_base = bind(pybullet.resetBasePositionAndOrientation, physicsClientId=cid)
+        self._reset_base_velocity = bind(pybullet.resetBaseVelocity, physicsClientId=cid)
         self._chain_links = [*self.link_ids, self.marker_link]
         self._link_set = frozenset(self.link_ids)
         self.lower_rad = np.full(ur5.N_JOINTS, -ur5.JOINT_LIMIT_RAD)
@@ -157,11 +202,22 @@ class BulletWorld:
         self._q = np.zeros(ur5.N_JOINTS)
         self.set_q(self._q)
 
+    @property
+    def client_id(self) -> int:
+        """The PyBullet physics client id of this world (``physicsClientId=`` of the ``pybullet`` module's calls)."""
+        return self.client._client
+
     # -- state -----------------------------------------------------------------------
     @property
     def q(self) -> np.ndarray:
         """Joint angles [rad] (a copy)."""
         return self._q.copy()
+
+    @property
+    def q_view(self) -> np.ndarray:
+        """Joint angles [rad] without a copy, for the per-tick readers: every step replaces this array (it is never
+        changed in place), and the reader must not change it either (``q`` is the copy to keep or modify)."""
+        return self._q
 
     @property
     def q_dot(self) -> np.ndarray:
@@ -186,7 +242,7 @@ class BulletWorld:
         clipped = values != q_raw.tolist()
         self._q_dot = (q_new - self._q) * (1.0 / dt_s)
         self._q = q_new
-        self._reset_joints(self.joint_ids, [[v] for v in values], self._zero_vel)
+        self._reset_joints(self.joint_ids, q_new.reshape(ur5.N_JOINTS, 1).tolist(), self._zero_vel)
         return clipped
 
     def marker_position_m(self) -> np.ndarray:
@@ -260,10 +316,14 @@ class BulletWorld:
         """A static box obstacle. Returns its body id."""
         return self.add_obstacle("box", center_m, half_extents_m=half_extents_m, rgba=rgba)
 
+    def obstacle_orientation(self, body: int) -> tuple[float, float, float, float]:
+        """The fixed orientation of obstacle ``body``: a quaternion (x, y, z, w) as PyBullet takes it."""
+        return self._obstacle_orn[body]
+
     def move_obstacle(self, body: int, position_m, velocity_m_s=(0.0, 0.0, 0.0)) -> None:
         """Teleport a scripted obstacle (its velocity is set too, for the contact solver)."""
-        self.client.resetBasePositionAndOrientation(body, list(position_m), self._obstacle_orn[body])
-        self.client.resetBaseVelocity(body, list(velocity_m_s), [0.0, 0.0, 0.0])
+        self._reset_base(body, list(position_m), self._obstacle_orn[body])
+        self._reset_base_velocity(body, list(velocity_m_s), [0.0, 0.0, 0.0])
 
     def clear_obstacles(self) -> None:
         for body in self.obstacle_ids:
@@ -271,50 +331,49 @@ class BulletWorld:
         self.obstacle_ids = []
         self._obstacle_orn = {}
 
-    def _raw_closest(self, radius_m: float, bodies) -> list[tuple[int, tuple]]:
-        """(body, PyBullet closest-point tuple) for the moving links within ``radius_m`` of each body."""
+    def closest_hits(self, radius_m: float, bodies: Iterable[int] | None = None) -> ClosestHits:
+        """The (moving link, obstacle) pairs within ``radius_m``, one query per obstacle body (default: all)."""
+        if bodies is None:
+            bodies = self.obstacle_ids
+        if not bodies:
+            return NO_HITS
         links = self._link_set
-        return [(body, pt) for body in bodies for pt in self._closest(body, radius_m) if pt[3] in links]
-
-    @staticmethod
-    def _pair(body: int, pt: tuple) -> SurfacePair:
-        return SurfacePair(pt[3], body, pt[8], np.array(pt[5]), np.array(pt[6]), np.array(pt[7]))
+        closest = self._closest
+        return ClosestHits([(b, pt) for b in bodies for pt in closest(b, radius_m) if pt[3] in links])
 
     def closest_points(self, radius_m: float, bodies: list[int] | None = None) -> list[SurfacePair]:
         """Every (moving link, obstacle) pair within ``radius_m``, one query per obstacle body."""
-        return [
-            self._pair(b, pt) for b, pt in self._raw_closest(radius_m, self.obstacle_ids if bodies is None else bodies)
-        ]
+        return self.closest_hits(radius_m, bodies).pairs()
 
-    def link_clearances(self, radius_m: float, points: list | None = None) -> list[ClosestPoint]:
+    def link_clearances(self, radius_m: float, *sources: ClosestHits | Sequence[SurfacePair]) -> list[ClosestPoint]:
         """Nearest obstacle point of each moving link within ``radius_m``.
 
-        ``points``: :class:`SurfacePair` objects, or ``(body, raw PyBullet tuple)`` pairs; default: query all obstacles.
+        ``sources``: :class:`ClosestHits` or lists of :class:`SurfacePair`, taken in order (the first of equal
+        distances wins); none given: query all obstacles.
         """
-        if points is None:
-            points = self._raw_closest(radius_m, self.obstacle_ids)
-        best: dict[int, SurfacePair] = {}
-        for item in points:
-            sp = item if isinstance(item, SurfacePair) else None
-            link, dist = (sp.link, sp.distance_m) if sp else (item[1][3], item[1][8])
-            if dist < radius_m and (link not in best or dist < best[link].distance_m):
-                best[link] = sp or self._pair(*item)
+        if not sources:
+            sources = (self.closest_hits(radius_m),)
+        best: dict[int, tuple] = {}  # link -> (distance, SurfacePair or (body, raw tuple))
+        for source in sources:
+            if isinstance(source, ClosestHits):
+                for hit in source._hits:
+                    pt = hit[1]
+                    link, dist = pt[3], pt[8]
+                    if dist < radius_m and (link not in best or dist < best[link][0]):
+                        best[link] = (dist, hit)
+            else:
+                for sp in source:
+                    if sp.distance_m < radius_m and (sp.link not in best or sp.distance_m < best[sp.link][0]):
+                        best[sp.link] = (sp.distance_m, sp)
         out = []
         for link in self.link_ids:
-            sp = best.get(link)
-            if sp is None:
+            found = best.get(link)
+            if found is None:
                 out.append(ClosestPoint(link, -1, radius_m, np.zeros(3)))
-            else:
-                out.append(
-                    ClosestPoint(
-                        link,
-                        sp.obstacle,
-                        sp.distance_m,
-                        sp.point_on_obstacle_m - sp.point_on_link_m,
-                        sp.point_on_link_m,
-                        sp.normal,
-                    )
-                )
+                continue
+            sp = found[1] if isinstance(found[1], SurfacePair) else _decode(*found[1])
+            vector = sp.point_on_obstacle_m - sp.point_on_link_m
+            out.append(ClosestPoint(link, sp.obstacle, sp.distance_m, vector, sp.point_on_link_m, sp.normal))
         return out
 
     def _self_candidates(self, radius_m: float) -> list[tuple[int, int]]:
@@ -327,7 +386,7 @@ class BulletWorld:
         cached = self._self_margin.get(radius_m)
         if cached is not None:
             q_then, margin, candidates = cached
-            if margin - 2.0 * ARM_LEVER_M * float(np.abs(self._q - q_then).sum()) > 0.0:
+            if margin - 2.0 * ARM_LEVER_M * float(_sum(np.abs(self._q - q_then))) > 0.0:
                 return candidates
         pos = np.array([s[4] for s in self._link_states(self._chain_links, computeForwardKinematics=True)])
         axis = pos[1:] - pos[:-1]
@@ -351,16 +410,23 @@ class BulletWorld:
         housing by construction (the UR5's wrists are compact), so they are not checked. Pairs whose
         bounding capsules are farther apart than ``radius_m`` are not queried.
         """
-        out = []
-        links = self.link_ids
-        for i, j in self._self_candidates(radius_m):
-            for pt in self._closest(self.robot_id, radius_m, links[j], links[i]):
-                out.append(SurfacePair(links[j], links[i], pt[8], np.array(pt[5]), np.array(pt[6]), np.array(pt[7])))
-        return out
+        return [
+            SurfacePair(distal, proximal, pt[8], np.array(pt[5]), np.array(pt[6]), np.array(pt[7]))
+            for distal, proximal, pt in self._self_points(radius_m)
+        ]
+
+    def _self_points(self, radius_m: float) -> list[tuple[int, int, tuple]]:
+        """(distal link, proximal link, PyBullet closest-point tuple) of the candidate pairs within ``radius_m``."""
+        links, robot, closest = self.link_ids, self.robot_id, self._closest
+        return [
+            (links[j], links[i], pt)
+            for i, j in self._self_candidates(radius_m)
+            for pt in closest(robot, radius_m, links[j], links[i])
+        ]
 
     def self_collision_distance_m(self, radius_m: float = 0.05) -> float:
         """Smallest distance between robot links at least three apart in the chain (``radius_m`` if none closer)."""
-        return min((p.distance_m for p in self.self_pairs(radius_m)), default=radius_m)
+        return min([pt[8] for _, _, pt in self._self_points(radius_m)], default=radius_m)
 
     def link_point_jacobian(self, link: int, point_world_m: np.ndarray) -> np.ndarray:
         """3x6 position Jacobian [m/rad] of a point fixed to ``link`` (given in world coordinates).
@@ -384,7 +450,7 @@ class BulletWorld:
         """Summed normal contact force between the robot and each obstacle [N] (dynamic mode)."""
         out: dict[int, float] = {}
         for pt in self.client.getContactPoints(bodyA=self.robot_id):
-            if pt[2] in self._obstacle_orn:
+            if pt[2] in self._obstacle_orn:  # an obstacle, not the bench or the floor
                 out[pt[2]] = out.get(pt[2], 0.0) + float(pt[9])
         return out
 
