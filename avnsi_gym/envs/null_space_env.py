@@ -35,9 +35,9 @@ from avnsi_gym.sensing.feature import AnalyticFeatureSensor, CameraView, Feature
 from avnsi_gym.sim import BulletWorld
 
 SIM_MODES = ("kinematic", "dynamic")
-_all = np.logical_and.reduce  #: ``ndarray.all()`` of a 1-d array without its Python wrapper (every step)
 CAMERA_MODES = ("analytic", "rendered")
 RENDER_VIEWS = ("third_person", "camera", "both")
+_all = np.logical_and.reduce  #: ``ndarray.all()`` of a 1-d array without its Python wrapper (every step)
 
 
 @dataclass(frozen=True)

@@ -353,40 +353,8 @@ class RenderedFeatureSensor:
             centre = None
         if centre is None and self._anchor is not None:  # lost: look where it was last seen
             centre = self._anchor.centre_px
-        render_s = detect_s = 0.0
-        rois: list[Roi | None] = []
-        det = None
-        if centre is not None:
-            roi = Roi.around(centre, self._roi_side(), cam.width_px, cam.height_px)
-            t0 = time.perf_counter()
-            img = self.renderer.render(roi)
-            t1 = time.perf_counter()
-            det = self.detector.detect(img, roi.origin, near_px=centre)
-            render_s += t1 - t0
-            detect_s += time.perf_counter() - t1
-            rois.append(roi)
-        if det is None and (centre is None or cfg.full_frame_reacquire):
-            wait = cfg.reacquire_period_frames * min(2**self._full_misses, cfg.reacquire_backoff_max)
-            if self._lost_ticks % wait == 0:
-                t0 = time.perf_counter()
-                img = self.renderer.render(None)
-                t1 = time.perf_counter()
-                det = self.detector.detect(img, (0, 0), near_px=centre)
-                render_s += t1 - t0
-                detect_s += time.perf_counter() - t1
-                rois.append(None)
-                if det is None and self._lost_ticks > 0:
-                    self._full_misses += 1
-                    self._lost_ticks = 0  # the next full frame comes after the doubled wait
-        # every detection of the marker keeps the ROI on it, also one rejected below as a measurement
-        if det is None:
-            self._lost_ticks += 1
-            self._last, self._prev_centre = None, None
-        else:
-            self._lost_ticks = 0
-            self._full_misses = 0
-            self._prev_centre = None if self._last is None else self._last.centre_px
-            self._last = self._anchor = det
+        det, rois, render_s, detect_s = self._detect(centre)
+        self._track(det)
         rejected = None
         if det is not None and det.side_ratio < cfg.min_side_ratio:
             rejected = "side_ratio"  # seen nearly edge-on: its corners (and centre) are off by pixels
@@ -424,6 +392,49 @@ class RenderedFeatureSensor:
         if out is None:
             return None, None, info
         return out.x_px, out.corners_px, info
+
+    def _detect(self, centre: np.ndarray | None) -> tuple[aruco.Detection | None, list[Roi | None], float, float]:
+        """Detect the marker in a window around ``centre``, else (re-acquiring, at backed-off intervals while
+        lost) in the full frame: the detection, the windows rendered (None = full frame), render and detect
+        time [s]."""
+        cfg, cam = self.config, self.camera
+        render_s = detect_s = 0.0
+        rois: list[Roi | None] = []
+        det = None
+        if centre is not None:
+            roi = Roi.around(centre, self._roi_side(), cam.width_px, cam.height_px)
+            t0 = time.perf_counter()
+            img = self.renderer.render(roi)
+            t1 = time.perf_counter()
+            det = self.detector.detect(img, roi.origin, near_px=centre)
+            render_s += t1 - t0
+            detect_s += time.perf_counter() - t1
+            rois.append(roi)
+        if det is None and (centre is None or cfg.full_frame_reacquire):
+            wait = cfg.reacquire_period_frames * min(2**self._full_misses, cfg.reacquire_backoff_max)
+            if self._lost_ticks % wait == 0:
+                t0 = time.perf_counter()
+                img = self.renderer.render(None)
+                t1 = time.perf_counter()
+                det = self.detector.detect(img, (0, 0), near_px=centre)
+                render_s += t1 - t0
+                detect_s += time.perf_counter() - t1
+                rois.append(None)
+                if det is None and self._lost_ticks > 0:
+                    self._full_misses += 1
+                    self._lost_ticks = 0  # the next full frame comes after the doubled wait
+        return det, rois, render_s, detect_s
+
+    def _track(self, det: aruco.Detection | None) -> None:
+        """Every detection of the marker keeps the ROI on it, also one rejected as a measurement afterwards."""
+        if det is None:
+            self._lost_ticks += 1
+            self._last, self._prev_centre = None, None
+        else:
+            self._lost_ticks = 0
+            self._full_misses = 0
+            self._prev_centre = None if self._last is None else self._last.centre_px
+            self._last = self._anchor = det
 
     def _face_offset_shift(self, det: aruco.Detection) -> tuple[np.ndarray | None, dict]:
         """Image shift from the printed centre to the point ``face_offset_m`` behind it, or ``None``

@@ -150,6 +150,26 @@ class BulletWorld:
             c.configureDebugVisualizer(c.COV_ENABLE_GUI, 0)
             c.resetDebugVisualizerCamera(1.8, -130.0, -25.0, [-0.35, 0.0, 0.3])  # the third-person view
         c.setGravity(0.0, 0.0, -9.81)
+        self._load_bench_and_robot()
+        self._bind_hot_path()
+        self._chain_links = [*self.link_ids, self.marker_link]
+        self._link_set = frozenset(self.link_ids)
+        self.lower_rad = np.full(ur5.N_JOINTS, -ur5.JOINT_LIMIT_RAD)
+        self.upper_rad = np.full(ur5.N_JOINTS, ur5.JOINT_LIMIT_RAD)
+        for j in self.joint_ids:  # kinematic mode: no motors fighting resetJointState
+            c.setJointMotorControl2(self.robot_id, j, c.VELOCITY_CONTROL, force=0.0)
+        self.obstacle_ids: list[int] = []
+        self._obstacle_orn: dict[int, tuple] = {}
+        self._q_dot = np.zeros(ur5.N_JOINTS)
+        self._zeros6 = [0.0] * ur5.N_JOINTS
+        self._zero_vel = [[0.0]] * ur5.N_JOINTS
+        self._self_margin: dict[float, tuple[np.ndarray, float]] = {}  # radius -> (q, bound margin)
+        self._q = np.zeros(ur5.N_JOINTS)
+        self.set_q(self._q)
+
+    def _load_bench_and_robot(self) -> None:
+        """The workbench, the floor and the UR5 (its joint, link and marker ids)."""
+        c = self.client
         bench_col = c.createCollisionShape(c.GEOM_BOX, halfExtents=BENCH_HALF_EXTENTS_M)
         bench_vis = c.createVisualShape(c.GEOM_BOX, halfExtents=BENCH_HALF_EXTENTS_M, rgbaColor=[0.62, 0.5, 0.38, 1])
         self.bench_id = c.createMultiBody(0.0, bench_col, bench_vis, basePosition=BENCH_CENTER_M)
@@ -176,8 +196,10 @@ class BulletWorld:
         for link in (-1, self.link_ids[0]):
             c.setCollisionFilterPair(self.robot_id, self.bench_id, link, -1, 0)
         self.marker_link = names["link:marker_link"]
-        # hot-path PyBullet functions bound once (BulletClient builds a partial on every attribute access)
-        cid = c._client
+
+    def _bind_hot_path(self) -> None:
+        """Hot-path PyBullet functions bound once (``BulletClient`` builds a partial on every attribute access)."""
+        cid = self.client_id
         bind = functools.partial
         self._reset_joints = bind(pybullet.resetJointStatesMultiDof, self.robot_id, physicsClientId=cid)
         self._link_state = bind(pybullet.getLinkState, self.robot_id, physicsClientId=cid)
@@ -187,20 +209,6 @@ class BulletWorld:
         self._step_sim = bind(pybullet.stepSimulation, physicsClientId=cid)
         self._reset_base = bind(pybullet.resetBasePositionAndOrientation, physicsClientId=cid)
         self._reset_base_velocity = bind(pybullet.resetBaseVelocity, physicsClientId=cid)
-        self._chain_links = [*self.link_ids, self.marker_link]
-        self._link_set = frozenset(self.link_ids)
-        self.lower_rad = np.full(ur5.N_JOINTS, -ur5.JOINT_LIMIT_RAD)
-        self.upper_rad = np.full(ur5.N_JOINTS, ur5.JOINT_LIMIT_RAD)
-        for j in self.joint_ids:  # kinematic mode: no motors fighting resetJointState
-            c.setJointMotorControl2(self.robot_id, j, c.VELOCITY_CONTROL, force=0.0)
-        self.obstacle_ids: list[int] = []
-        self._obstacle_orn: dict[int, tuple] = {}
-        self._q_dot = np.zeros(ur5.N_JOINTS)
-        self._zeros6 = [0.0] * ur5.N_JOINTS
-        self._zero_vel = [[0.0]] * ur5.N_JOINTS
-        self._self_margin: dict[float, tuple[np.ndarray, float]] = {}  # radius -> (q, bound margin)
-        self._q = np.zeros(ur5.N_JOINTS)
-        self.set_q(self._q)
 
     @property
     def client_id(self) -> int:
