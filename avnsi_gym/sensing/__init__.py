@@ -1,2 +1,3 @@
-"""What the camera sees: the true pinhole camera and the drawing of uncalibrated cameras (no PyBullet), and the
-rendered sensor (PyBullet rendering, ArUco detection, marker pose, sensor faults)."""
+"""What the camera sees: the true pinhole camera and the drawing of uncalibrated cameras (no PyBullet), the feature
+sensors behind one interface (``feature``: analytic projection, or the rendered sensor), and the rendered sensor
+itself (PyBullet rendering, ArUco detection, marker pose, sensor faults)."""
