@@ -17,8 +17,9 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "avnsi_gym"
 MAX_FUNCTION_LINES = 60
-#: private names of the standard library and of namedtuples that are meant to be used from outside
-ALLOWED_PRIVATE = {"_exit", "_getframe", "_replace", "_asdict", "_fields", "_make"}
+#: private names meant to be used from outside: the standard library's and namedtuples', and the raw client id of
+#: ``pybullet_utils.bullet_client.BulletClient`` (it has no public accessor)
+ALLOWED_PRIVATE = {"_exit", "_getframe", "_replace", "_asdict", "_fields", "_make", "_client"}
 #: the parts that must not import PyBullet (pure numpy: testable alone, reusable on a real robot)
 PYBULLET_FREE = (
     "avnsi_gym.control",

@@ -17,25 +17,15 @@ def test_new_operators_are_registered():
     assert set(NEW) <= set(operator_names())
 
 
-class _SliderClient:
-    def __init__(self):
-        self.n = 0
-
-    def getConnectionInfo(self):
-        return {"isConnected": 1, "connectionMethod": pybullet.GUI}
-
-    def configureDebugVisualizer(self, *args):
-        pass
-
-    def addUserDebugParameter(self, name, lo, hi, start):
-        self.n += 1
-        return self.n - 1
-
-    def readUserDebugParameter(self, i):
-        return [0.1, -0.2, 0.3, -0.4, 0.5, 9.0][i]  # the last one beyond d_max
-
-    def removeUserDebugItem(self, i):
-        pass
+def _fake_sliders(monkeypatch, world, values):
+    """The world's GUI-slider calls answered by a fake (the env keeps its real DIRECT client for stepping)."""
+    monkeypatch.setattr(world, "connection_method", lambda: pybullet.GUI)
+    monkeypatch.setattr(type(world), "has_gui", property(lambda self: True))
+    monkeypatch.setattr(world, "show_gui_panel", lambda: None)
+    ids = iter(range(len(values)))
+    monkeypatch.setattr(world, "add_slider", lambda name, lo, hi, start: next(ids))
+    monkeypatch.setattr(world, "read_slider", lambda i: values[i])
+    monkeypatch.setattr(world, "remove_debug_item", lambda i: True)
 
 
 @pytest.mark.parametrize(
@@ -64,11 +54,9 @@ def test_actions_are_finite_float32_in_bounds(name, kwargs, monkeypatch):
             os.close(w)
             kwargs.update(input_fd=r, output=io.StringIO())
         if name == "gui_sliders":
-            monkeypatch.setattr(env.unwrapped.world, "client", _SliderClient())
+            _fake_sliders(monkeypatch, env.unwrapped.world, [0.1, -0.2, 0.3, -0.4, 0.5, 9.0])  # the last beyond d_max
         op = make_operator(name, env, **kwargs)
         assert isinstance(op, Operator)
-        if name == "gui_sliders":
-            monkeypatch.undo()  # the env steps with its real client
         obs, info = env.reset(seed=0)
         op.reset(seed=0)
         peak = 0.0

@@ -42,6 +42,7 @@ import numpy as np
 
 import avnsi_gym  # noqa: F401  (registers the env IDs)
 from avnsi_gym.envs.plant import Plant
+from avnsi_gym.registration import SIM_MODES
 from avnsi_gym.robot import ur5
 from avnsi_gym.scene.layout import Scene
 from avnsi_gym.sim import BulletWorld
@@ -50,7 +51,7 @@ from avnsi_gym.sim.world import pybullet  # imported there with PyBullet's build
 ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 PANDA_ID = "PandaReach-v3"
 BUDGETS = ("full", "tiny")
-MODES = ("kinematic", "dynamic")
+MODES = SIM_MODES
 SCENARIOS = ("empty", "clutter")
 
 #: per budget: env (and panda) steps per measurement, resets timed, control-law ticks, PPO n_steps and timesteps
@@ -158,7 +159,7 @@ def _ratio_key(mode: str, scenario: str) -> str:
 
 
 # -- helpers -------------------------------------------------------------------------------
-from avnsi_gym.sim.world import quiet_c_stdout as _quiet_c_stdout  # noqa: E402  (C-level prints of PyBullet clients)
+from avnsi_gym.sim.world import quiet_c_stdout  # noqa: E402  (C-level prints of PyBullet clients)
 
 
 def _version(dist: str) -> str | None:
@@ -398,14 +399,14 @@ def _planner_search_s(n_directions: int) -> Pair:
 
 
 def _make_ours() -> gym.Env:
-    with _quiet_c_stdout():
+    with quiet_c_stdout():
         return gym.make(ENV_ID)
 
 
 def _make_panda() -> gym.Env:
     import panda_gym  # noqa: F401  (registers PandaReach-v3)
 
-    with _quiet_c_stdout():
+    with quiet_c_stdout():
         return gym.make(PANDA_ID)
 
 
@@ -462,6 +463,122 @@ def _vec_steps_per_s(n_envs: int, steps: int, seed: int) -> float:
 
 
 # -- the run ---------------------------------------------------------------------------------
+class _Figures:
+    """Every figure's values per repeat, by wall time and by this thread's CPU time."""
+
+    def __init__(self, progress: bool):
+        self.wall: dict[str, list[float]] = {k: [] for k in FIGURE_KEYS}
+        self.cpu: dict[str, list[float]] = {k: [] for k in FIGURE_KEYS}
+        self.progress = progress
+        self.t0 = time.perf_counter()
+
+    def say(self, msg: str) -> None:
+        if self.progress:
+            print(f"[bench {time.perf_counter() - self.t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    def add(self, key: str, pair: Pair) -> None:
+        self.wall[key].append(pair[0])
+        self.cpu[key].append(pair[1])
+
+    def add_wall(self, key: str, value: float) -> None:
+        """A figure whose CPU time this thread cannot see (torch threads, worker processes)."""
+        self.wall[key].append(value)
+
+    def ratio(self, a: str, b: str) -> Pair:
+        """This repeat's ``a / b``, paired by wall and by CPU time."""
+        return self.wall[a][-1] / self.wall[b][-1], self.cpu[a][-1] / self.cpu[b][-1]
+
+    def summary(self) -> dict[str, Any]:
+        """Medians (None for a figure not measured), their range and the CPU-time medians."""
+        out: dict[str, Any] = {}
+        spread: dict[str, dict[str, float] | None] = {}
+        cpu_median: dict[str, float | None] = {}
+        for key in FIGURE_KEYS:
+            vals = self.wall[key]
+            out[key] = float(statistics.median(vals)) if vals else None
+            spread[key] = {"min": float(min(vals)), "max": float(max(vals)), "n": len(vals)} if vals else None
+            cpu_median[key] = float(statistics.median(self.cpu[key])) if self.cpu[key] else None
+        return {**out, "range": spread, "cpu_time": cpu_median}
+
+
+def _check_bench_args(repeats: int, budget: str, torch_threads: int | None) -> None:
+    if budget not in BUDGETS:
+        raise ValueError(f"unknown budget {budget!r}; available: {', '.join(BUDGETS)}")
+    if not isinstance(repeats, int) or isinstance(repeats, bool) or repeats < 1:
+        raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
+    if torch_threads is not None and (not isinstance(torch_threads, int) or torch_threads < 1):
+        raise ValueError(f"torch_threads must be a positive integer or None, got {torch_threads!r}")
+
+
+def _bench_envs() -> tuple[dict, dict, dict]:
+    """The envs measured (mode x scenario), the rendered ones, and a bare tick beside each of the first."""
+    with quiet_c_stdout():  # each DIRECT connection prints "argv[0]="
+        envs = {(m, s): gym.make(ENV_ID, sim_mode=m, scenario=s) for m in MODES for s in SCENARIOS}
+        rendered = {
+            "rendered_roi_steps_per_s": gym.make(ENV_ID, camera_mode="rendered"),
+            "rendered_full_steps_per_s": gym.make(ENV_ID, camera_mode="rendered", sensor=FULL_FRAME_SENSOR),
+        }
+        bares = {key: _BareTick(env) for key, env in envs.items()}
+    return envs, rendered, bares
+
+
+def _measure_envs(fig: _Figures, envs: dict, bares: dict, rendered: dict, actions: np.ndarray, seed: int, b) -> None:
+    for (mode, scen), env in envs.items():
+        fig.say(f"{mode} {scen}")
+        sps, rec = _step_loop(env, actions, seed, record=True)
+        bare = bares[(mode, scen)]
+        bare.load_obstacles(env)  # the layout of the loop's last episode
+        if len(rec["segments"]) > 1:  # so replay that episode only
+            rec = _last_segment(rec)
+        tag = _tag(mode, scen)
+        fig.add(f"{tag}_steps_per_s", sps)
+        fig.add(f"bare_{tag}_steps_per_s", bare.run(rec))
+        fig.add(_ratio_key(mode, scen), fig.ratio(f"bare_{tag}_steps_per_s", f"{tag}_steps_per_s"))
+    for key, env in rendered.items():
+        fig.say(key)
+        n = b["rendered_steps"] if "roi" in key else b["rendered_full_steps"]
+        fig.add(key, _step_loop(env, actions[:n], seed, record=False)[0])
+
+
+def _measure_parts(fig: _Figures, envs: dict, ctl0: Any, ticks: list, seed: int, b) -> None:
+    """Reset, the control law and one planner search (also in env ticks: search time x ticks per second)."""
+    fig.say("reset, control law, planner search")
+    fig.add("reset_ms", _reset_ms(envs[("kinematic", "empty")], b["resets"], seed))
+    fig.add("reset_clutter_ms", _reset_ms(envs[("kinematic", "clutter")], b["resets"], seed))
+    fig.add("control_law_us_per_tick", _control_law_us(ctl0, ticks))
+    fig.add("planner_search_s", _planner_search_s(b["planner_directions"]))
+    w, c = fig.wall["planner_search_s"][-1], fig.cpu["planner_search_s"][-1]
+    fig.add(
+        "planner_search_over_env_tick_ratio",
+        (w * fig.wall["kinematic_steps_per_s"][-1], c * fig.cpu["kinematic_steps_per_s"][-1]),
+    )
+
+
+def _measure_panda(fig: _Figures, panda_env: Any, rng: np.random.Generator, seed: int, b) -> None:
+    fig.say(PANDA_ID)
+    p_actions = rng.uniform(-1.0, 1.0, (b["env_steps"],) + panda_env.action_space.shape)
+    fig.add("panda_reach_steps_per_s", _step_loop(panda_env, p_actions.astype(np.float32), seed, record=False)[0])
+    for mode in MODES:
+        for scen in SCENARIOS:
+            tag = _tag(mode, scen)
+            fig.add(f"{tag}_over_panda_reach_ratio", fig.ratio(f"{tag}_steps_per_s", "panda_reach_steps_per_s"))
+
+
+def _measure_training(fig: _Figures, panda: bool, seed: int, torch_threads: int | None, b) -> None:
+    fig.say("vec envs")
+    with quiet_c_stdout():  # wall time only: the workers' CPU time is not this thread's
+        fig.add_wall("vec_dummy1_steps_per_s", _vec_steps_per_s(1, b["vec_steps"], seed))
+        fig.add_wall("vec_subproc2_steps_per_s", _vec_steps_per_s(2, b["vec_steps"], seed))
+    w = fig.wall
+    fig.add_wall("vec_subproc2_over_dummy1_ratio", w["vec_subproc2_steps_per_s"][-1] / w["vec_dummy1_steps_per_s"][-1])
+    fig.say("PPO")
+    ppo_args = (b["ppo_n_steps"], b["ppo_timesteps"], seed, torch_threads)
+    fig.add_wall("ppo_fps", _ppo_fps(_make_ours, *ppo_args))
+    if panda:
+        fig.add_wall("ppo_fps_panda_reach", _ppo_fps(_make_panda, *ppo_args))
+        fig.add_wall("ppo_fps_over_panda_reach_ratio", w["ppo_fps"][-1] / w["ppo_fps_panda_reach"][-1])
+
+
 def run_bench(
     repeats: int = 5, budget: str = "full", progress: bool = False, torch_threads: int | None = 1
 ) -> dict[str, Any]:
@@ -479,122 +596,36 @@ def run_bench(
     threads or worker processes it would not count). The ratios are paired per repeat, so they survive a
     machine's speed drifting.
     """
-    if budget not in BUDGETS:
-        raise ValueError(f"unknown budget {budget!r}; available: {', '.join(BUDGETS)}")
-    if not isinstance(repeats, int) or isinstance(repeats, bool) or repeats < 1:
-        raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
-    if torch_threads is not None and (not isinstance(torch_threads, int) or torch_threads < 1):
-        raise ValueError(f"torch_threads must be a positive integer or None, got {torch_threads!r}")
+    _check_bench_args(repeats, budget, torch_threads)
     b = _BUDGET[budget]
-    wall0 = time.perf_counter()
-
-    def say(msg: str) -> None:
-        if progress:
-            print(f"[bench {time.perf_counter() - wall0:6.1f} s] {msg}", file=sys.stderr, flush=True)
-
+    fig = _Figures(progress)
     panda = _panda_available()
-    wall: dict[str, list[float]] = {k: [] for k in FIGURE_KEYS}
-    cpu: dict[str, list[float]] = {k: [] for k in FIGURE_KEYS}
-
-    def add(key: str, pair: Pair) -> None:
-        wall[key].append(pair[0])
-        cpu[key].append(pair[1])
-
-    def ratio(a: str, b_: str) -> Pair:
-        return wall[a][-1] / wall[b_][-1], cpu[a][-1] / cpu[b_][-1]
-
     load_start = _loadavg()
-    with _quiet_c_stdout():  # each DIRECT connection prints "argv[0]="
-        envs = {(m, s): gym.make(ENV_ID, sim_mode=m, scenario=s) for m in MODES for s in SCENARIOS}
-        rendered = {
-            "rendered_roi_steps_per_s": gym.make(ENV_ID, camera_mode="rendered"),
-            "rendered_full_steps_per_s": gym.make(ENV_ID, camera_mode="rendered", sensor=FULL_FRAME_SENSOR),
-        }
-        bares = {key: _BareTick(env) for key, env in envs.items()}
+    envs, rendered, bares = _bench_envs()
     panda_env = _make_panda() if panda else None
     try:
         warm_rng = np.random.default_rng(12345)
-        for env in envs.values():
+        for env in [*envs.values(), *([panda_env] if panda_env is not None else [])]:
             _warm(env, warm_rng)
-        if panda_env is not None:
-            _warm(panda_env, warm_rng)
-        base = envs[("kinematic", "empty")]
         ctl_actions = np.random.default_rng(999).uniform(-1.0, 1.0, (b["control_ticks"], 6)).astype(np.float32)
-        ctl0, ticks = _record_control_inputs(base, ctl_actions, seed=999)
+        ctl0, ticks = _record_control_inputs(envs[("kinematic", "empty")], ctl_actions, seed=999)
         if budget == "full":  # untimed: torch's first forward and backward passes (tiny skips it for time)
-            say("PPO warm-up")
+            fig.say("PPO warm-up")
             _ppo_fps(_make_ours, 64, 64, seed=0, torch_threads=torch_threads)
-
         for rep in range(repeats):
+            fig.say(f"repeat {rep + 1}/{repeats}")
             seed = 1000 * rep
             rng = np.random.default_rng(seed)
             actions = rng.uniform(-1.0, 1.0, (b["env_steps"], 6)).astype(np.float32)
-            for (mode, scen), env in envs.items():
-                say(f"repeat {rep + 1}/{repeats}: {mode} {scen}")
-                sps, rec = _step_loop(env, actions, seed, record=True)
-                bare = bares[(mode, scen)]
-                bare.load_obstacles(env)  # the layout of the loop's last episode
-                if len(rec["segments"]) > 1:  # so replay that episode only
-                    rec = _last_segment(rec)
-                tag = _tag(mode, scen)
-                add(f"{tag}_steps_per_s", sps)
-                add(f"bare_{tag}_steps_per_s", bare.run(rec))
-                add(_ratio_key(mode, scen), ratio(f"bare_{tag}_steps_per_s", f"{tag}_steps_per_s"))
-            for key, env in rendered.items():
-                say(f"repeat {rep + 1}/{repeats}: {key}")
-                n = b["rendered_steps"] if "roi" in key else b["rendered_full_steps"]
-                add(key, _step_loop(env, actions[:n], seed, record=False)[0])
-            say(f"repeat {rep + 1}/{repeats}: reset and control law")
-            add("reset_ms", _reset_ms(base, b["resets"], seed))
-            add("reset_clutter_ms", _reset_ms(envs[("kinematic", "clutter")], b["resets"], seed))
-            add("control_law_us_per_tick", _control_law_us(ctl0, ticks))
-            add("planner_search_s", _planner_search_s(b["planner_directions"]))
-            # a search in env ticks: search time x ticks per second
-            w, c = wall["planner_search_s"][-1], cpu["planner_search_s"][-1]
-            add(
-                "planner_search_over_env_tick_ratio",
-                (w * wall["kinematic_steps_per_s"][-1], c * cpu["kinematic_steps_per_s"][-1]),
-            )
+            _measure_envs(fig, envs, bares, rendered, actions, seed, b)
+            _measure_parts(fig, envs, ctl0, ticks, seed, b)
             if panda_env is not None:
-                say(f"repeat {rep + 1}/{repeats}: {PANDA_ID}")
-                p_actions = rng.uniform(-1.0, 1.0, (b["env_steps"],) + panda_env.action_space.shape)
-                p_sps, _ = _step_loop(panda_env, p_actions.astype(np.float32), seed, record=False)
-                add("panda_reach_steps_per_s", p_sps)
-                for mode in MODES:
-                    for scen in SCENARIOS:
-                        tag = _tag(mode, scen)
-                        add(f"{tag}_over_panda_reach_ratio", ratio(f"{tag}_steps_per_s", "panda_reach_steps_per_s"))
-            say(f"repeat {rep + 1}/{repeats}: vec envs")
-            with _quiet_c_stdout():  # wall time only: the workers' CPU time is not this thread's
-                wall["vec_dummy1_steps_per_s"].append(_vec_steps_per_s(1, b["vec_steps"], seed))
-                wall["vec_subproc2_steps_per_s"].append(_vec_steps_per_s(2, b["vec_steps"], seed))
-            wall["vec_subproc2_over_dummy1_ratio"].append(
-                wall["vec_subproc2_steps_per_s"][-1] / wall["vec_dummy1_steps_per_s"][-1]
-            )
-            say(f"repeat {rep + 1}/{repeats}: PPO")
-            ppo_args = (b["ppo_n_steps"], b["ppo_timesteps"], seed, torch_threads)
-            wall["ppo_fps"].append(_ppo_fps(_make_ours, *ppo_args))
-            if panda:
-                wall["ppo_fps_panda_reach"].append(_ppo_fps(_make_panda, *ppo_args))
-                wall["ppo_fps_over_panda_reach_ratio"].append(wall["ppo_fps"][-1] / wall["ppo_fps_panda_reach"][-1])
+                _measure_panda(fig, panda_env, rng, seed, b)
+            _measure_training(fig, panda, seed, torch_threads, b)
     finally:
-        for env in [*envs.values(), *rendered.values()]:
+        for env in [*envs.values(), *rendered.values(), *bares.values(), *([panda_env] if panda_env else [])]:
             env.close()
-        for bare in bares.values():
-            bare.close()
-        if panda_env is not None:
-            panda_env.close()
-
-    results: dict[str, Any] = {}
-    spread: dict[str, dict[str, float] | None] = {}
-    cpu_median: dict[str, float | None] = {}
-    for key in FIGURE_KEYS:
-        vals = wall[key]
-        results[key] = float(statistics.median(vals)) if vals else None
-        spread[key] = {"min": float(min(vals)), "max": float(max(vals)), "n": len(vals)} if vals else None
-        cpu_median[key] = float(statistics.median(cpu[key])) if cpu[key] else None
-    results["range"] = spread
-    results["cpu_time"] = cpu_median
+    results = fig.summary()
     results["rendered_note"] = RENDERED_NOTE
     results["panda_reach_note"] = None if panda else PANDA_MISSING_NOTE
     results["settings"] = {
@@ -609,8 +640,8 @@ def run_bench(
         "over bare tick time; then median/min/max",
     }
     results["machine"] = {**machine_facts(), "loadavg_1min_start": load_start, "loadavg_1min_end": _loadavg()}
-    results["wall_s"] = time.perf_counter() - wall0
-    say(f"done in {results['wall_s']:.1f} s")
+    results["wall_s"] = time.perf_counter() - fig.t0
+    fig.say(f"done in {results['wall_s']:.1f} s")
     return results
 
 

@@ -14,15 +14,11 @@ import numpy as np
 
 from avnsi_gym.operators.base import register_operator
 from avnsi_gym.robot import ur5
-from avnsi_gym.sim.world import pybullet  # imported there with its start-up banner silenced
-
-#: PyBullet connection methods that have a GUI (and so debug parameters)
-GUI_CONNECTIONS = {pybullet.GUI, pybullet.GUI_SERVER, pybullet.GUI_MAIN_THREAD, pybullet.SHARED_MEMORY_GUI}
 
 
 @register_operator("gui_sliders")
 class GuiSlidersOperator:
-    """Per-joint intent sliders in the PyBullet GUI.
+    """Per-joint intent sliders in the PyBullet GUI (through the env's world: this module needs no PyBullet).
 
     Args:
         env: an avnsi_gym env made with ``render_mode="human"``.
@@ -31,20 +27,18 @@ class GuiSlidersOperator:
 
     def __init__(self, env: Any, show_panel: bool = True):
         base = env.unwrapped
-        self.client = base.world.client
-        info = self.client.getConnectionInfo()
-        method = info.get("connectionMethod") if isinstance(info, dict) else None
-        if not (isinstance(info, dict) and info.get("isConnected")) or method not in GUI_CONNECTIONS:
+        self.world = base.world
+        if not self.world.has_gui:
             raise ValueError(
                 "the gui_sliders operator needs a PyBullet GUI connection: make the env with "
-                f"render_mode='human' (this env's client has connection method {method!r}, "
-                f"GUI is {pybullet.GUI}); use the 'keyboard' operator in a terminal instead"
+                f"render_mode='human' (this env's client has connection method {self.world.connection_method()!r}, "
+                "not a GUI); use the 'keyboard' operator in a terminal instead"
             )
         self.d_max_rad_s = float(base.d_max_rad_s)
         if show_panel:
-            self.client.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 1)
+            self.world.show_gui_panel()
         self.slider_ids = [
-            self.client.addUserDebugParameter(f"d{i + 1} {name} [rad/s]", -self.d_max_rad_s, self.d_max_rad_s, 0.0)
+            self.world.add_slider(f"d{i + 1} {name} [rad/s]", -self.d_max_rad_s, self.d_max_rad_s, 0.0)
             for i, name in enumerate(ur5.JOINT_NAMES)
         ]
 
@@ -52,7 +46,7 @@ class GuiSlidersOperator:
         pass  # PyBullet cannot move a slider programmatically: the user's settings carry over
 
     def intent_rad_s(self) -> np.ndarray:
-        return np.array([self.client.readUserDebugParameter(i) for i in self.slider_ids], dtype=float)
+        return np.array([self.world.read_slider(i) for i in self.slider_ids], dtype=float)
 
     def act(self, obs, info) -> np.ndarray:
         d = self.intent_rad_s()
@@ -63,7 +57,5 @@ class GuiSlidersOperator:
         """Remove the sliders (if the GUI is still connected). Safe to call twice."""
         ids, self.slider_ids = self.slider_ids, []
         for i in ids:
-            try:
-                self.client.removeUserDebugItem(i)
-            except pybullet.error:
+            if not self.world.remove_debug_item(i):
                 return

@@ -88,6 +88,10 @@ def _distance(hit: tuple[int, tuple]) -> float:
     return hit[1][8]
 
 
+#: PyBullet connection methods that have a GUI (and so debug parameters)
+GUI_CONNECTIONS = frozenset({pybullet.GUI, pybullet.GUI_SERVER, pybullet.GUI_MAIN_THREAD, pybullet.SHARED_MEMORY_GUI})
+
+
 class ClosestHits:
     """What one closest-point sweep found: the (moving link, obstacle body) pairs within its radius.
 
@@ -95,26 +99,26 @@ class ClosestHits:
     reads every distance but the geometry of one or two pairs only.
     """
 
-    __slots__ = ("_hits",)
+    __slots__ = ("raw",)
 
     def __init__(self, hits: list[tuple[int, tuple]]):
-        self._hits = hits  #: (obstacle body, PyBullet closest-point tuple), in query order
+        self.raw = hits  #: (obstacle body, PyBullet closest-point tuple), in query order
 
     def __len__(self) -> int:
-        return len(self._hits)
+        return len(self.raw)
 
     def __bool__(self) -> bool:
-        return bool(self._hits)
+        return bool(self.raw)
 
     def pairs(self) -> list[SurfacePair]:
         """Every pair, in query order (obstacle by obstacle)."""
-        return [_decode(body, pt) for body, pt in self._hits]
+        return [_decode(body, pt) for body, pt in self.raw]
 
     def nearest(self) -> SurfacePair | None:
         """The pair with the smallest distance (the first of equals), or ``None`` if nothing is in range."""
-        if not self._hits:
+        if not self.raw:
             return None
-        return _decode(*min(self._hits, key=_distance))
+        return _decode(*min(self.raw, key=_distance))
 
 
 NO_HITS = ClosestHits([])  #: a sweep over no bodies
@@ -364,7 +368,7 @@ class BulletWorld:
         best: dict[int, tuple] = {}  # link -> (distance, SurfacePair or (body, raw tuple))
         for source in sources:
             if isinstance(source, ClosestHits):
-                for hit in source._hits:
+                for hit in source.raw:
                     pt = hit[1]
                     link, dist = pt[3], pt[8]
                     if dist < radius_m and (link not in best or dist < best[link][0]):
@@ -486,6 +490,38 @@ class BulletWorld:
         return bool(((self._q <= self.lower_rad + 1e-6) | (self._q >= self.upper_rad - 1e-6)).any())
 
     # -- rendering -------------------------------------------------------------------
+    # -- GUI sliders (render_mode="human") -----------------------------------------------
+    def connection_method(self) -> int | None:
+        """PyBullet's connection method of this client (``pybullet.GUI`` = 1, ``DIRECT`` = 2, ...), None if the
+        client is not connected."""
+        info = self.client.getConnectionInfo()
+        connected = isinstance(info, dict) and info.get("isConnected")
+        return info.get("connectionMethod") if connected else None
+
+    @property
+    def has_gui(self) -> bool:
+        """Whether this client has a GUI (and so debug parameters such as sliders)."""
+        return self.connection_method() in GUI_CONNECTIONS
+
+    def show_gui_panel(self) -> None:
+        """Turn on PyBullet's debug GUI panel (hidden by default), where the sliders live."""
+        self.client.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 1)
+
+    def add_slider(self, name: str, low: float, high: float, start: float) -> int:
+        """A GUI slider; returns its id for :meth:`read_slider`."""
+        return self.client.addUserDebugParameter(name, low, high, start)
+
+    def read_slider(self, slider_id: int) -> float:
+        return self.client.readUserDebugParameter(slider_id)
+
+    def remove_debug_item(self, item_id: int) -> bool:
+        """Remove a slider (or other debug item); False if the GUI is gone."""
+        try:
+            self.client.removeUserDebugItem(item_id)
+        except pybullet.error:
+            return False
+        return True
+
     def render_third_person(
         self,
         width: int = 480,
