@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import gymnasium as gym
+from gymnasium.envs.registration import WrapperSpec
 
 
 class EnvSpec(NamedTuple):
@@ -24,6 +25,9 @@ ENV_IDS = tuple(spec.id for spec in ENV_SPECS)
 SIM_MODES = ("kinematic", "dynamic")
 
 
+EPISODE_SAFETY_WRAPPER = WrapperSpec("EpisodeSafetyInfo", "avnsi_gym.envs.wrappers:EpisodeSafetyInfo", {})
+
+
 def register_envs() -> None:
     for spec in ENV_SPECS:
         if spec.id in gym.registry:
@@ -32,5 +36,7 @@ def register_envs() -> None:
             id=spec.id,
             entry_point="avnsi_gym.envs.null_space_env:NullSpaceEnv",
             max_episode_steps=spec.max_episode_steps,
-            kwargs={"env_config": spec.env_config, "max_episode_steps": spec.max_episode_steps},
+            kwargs={"env_config": spec.env_config},
+            # outside TimeLimit: info["episode_safety"] on the last step of every episode, however it ends
+            additional_wrappers=(EPISODE_SAFETY_WRAPPER,),
         )

@@ -1,5 +1,7 @@
 """The env through gym.make, driven from the registry so every new ID is tested."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -42,7 +44,10 @@ def test_gymnasium_and_sb3_check_env(env_id):
     env = gym.make(env_id)
     try:
         gym_check_env(env.unwrapped, skip_render_check=True)
-        sb3_check_env(env.unwrapped, warn=True)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            sb3_check_env(env.unwrapped, warn=True)
+        assert not [str(w.message) for w in caught if "observation" in str(w.message)]  # every key is 1-D
         flat = gym.wrappers.FlattenObservation(env)
         obs, _ = flat.reset(seed=0)
         assert flat.observation_space.contains(obs)
@@ -264,3 +269,29 @@ def test_paper_literal_gains_are_practically_the_ablation():
     literal, off, tuned = t5(controller="paper_literal"), t5(adaptation=False), t5()
     assert abs(literal - off) <= 2 / 30
     assert tuned < off - 0.2
+
+
+@pytest.mark.parametrize("env_id", avnsi_gym.ENV_IDS)
+def test_time_limit_is_the_one_place_that_truncates_and_the_summary_comes_with_it(env_id):
+    """gym.make(id, max_episode_steps=N): step N truncates and carries info["episode_safety"]; no step before
+    it does; the env itself never truncates."""
+    env = gym.make(env_id, max_episode_steps=10)
+    try:
+        env.reset(seed=0)
+        for k in range(1, 11):
+            _, _, terminated, truncated, info = env.step(np.zeros(6))
+            assert not terminated
+            assert truncated == (k == 10) and ("episode_safety" in info) == (k == 10)
+        assert info["episode_safety"] == env.unwrapped.episode_safety()
+        assert env.unwrapped.step(np.zeros(6))[3] is False  # unwrapped: no truncation of its own
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("control_hz", [30.0, 60.0])
+def test_render_fps_follows_the_control_rate(control_hz):
+    env = gym.make("avnsi_gym/NullSpaceReach-v0", env_config={"control_hz": control_hz})
+    try:
+        assert env.metadata["render_fps"] == control_hz and env.unwrapped.metadata["render_fps"] == control_hz
+    finally:
+        env.close()

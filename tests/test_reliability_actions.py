@@ -314,7 +314,7 @@ def test_every_operator_on_every_scenario_stays_finite(scenario):
 
 
 def test_truncated_step_carries_a_finite_episode_summary():
-    env = gym.wrappers.TimeLimit(NullSpaceEnv(scenario="paper_task1_coworker", max_episode_steps=40), 40)
+    env = gym.make("avnsi_gym/NullSpaceReach-v0", scenario="paper_task1_coworker", max_episode_steps=40)
     try:
         env.reset(seed=2)
         rng = np.random.default_rng(2)

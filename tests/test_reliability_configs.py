@@ -527,9 +527,6 @@ def test_non_mapping_reset_options_are_a_value_error(options):
 @pytest.mark.parametrize(
     "kwargs, word",
     [
-        ({"max_episode_steps": True}, "max_episode_steps"),
-        ({"max_episode_steps": 0}, "max_episode_steps"),
-        ({"max_episode_steps": 2.5}, "max_episode_steps"),
         ({"physics_substeps": 1.5}, "physics_substeps"),
         ({"physics_substeps": True}, "physics_substeps"),
         ({"adaptation": "yes"}, "adaptation"),

@@ -183,11 +183,10 @@ class NullSpaceEnv(gym.Env):
         scenario: a shipped scenario name (``configs/scenarios``) or a path to a scenario YAML.
         scenario_split: ``"train"`` or ``"heldout"`` for randomised layouts (default: the scenario's).
         safety: preset of ``configs/safety``, YAML path or mapping (margin, ISO/TS 15066 parameters).
-        max_episode_steps: the env truncates itself here and fills ``info["episode_safety"]``.
         render_mode: ``"rgb_array"`` (third-person view) or ``"human"`` (PyBullet GUI).
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}  #: render_fps: the instance's control rate
 
     def __init__(
         self,
@@ -205,7 +204,6 @@ class NullSpaceEnv(gym.Env):
         scenario_split: str | None = None,
         safety: str | Mapping[str, Any] | SafetyConfig | None = None,
         physics_substeps: int = 8,
-        max_episode_steps: int | None = None,
         render_mode: str | None = None,
     ):
         # what pickle / deepcopy carry: the construction arguments, never the PyBullet client
@@ -224,7 +222,6 @@ class NullSpaceEnv(gym.Env):
         self.scenario_split = scenario_split or self.scenario.split
         self.safety_config = load_config(SafetyConfig, "safety", safety)
         self.physics_substeps = _positive_int("physics_substeps", physics_substeps)
-        self.max_episode_steps = _positive_int("max_episode_steps", max_episode_steps, none_ok=True)
         if render_mode is not None:
             _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
         self.render_mode = render_mode
@@ -237,6 +234,7 @@ class NullSpaceEnv(gym.Env):
         """The sim, the scene, the per-tick plant, the safety monitor, the sensor, the observation and the spaces."""
         cfg = self.config
         self.dt_s = 1.0 / cfg.control_hz
+        self.metadata = {**type(self).metadata, "render_fps": cfg.control_hz}  # a video plays in real time
         self.d_max_rad_s = cfg.d_max_rad_s
         if cfg.task == "setpoint":
             self.task = SetpointTask(tuple(cfg.target_px))
@@ -335,7 +333,9 @@ class NullSpaceEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         a = validate_action(action)
         d = a * self.d_max_rad_s
-        out = self.controller.command(self.plant.jacobian(), d)
+        # the feed-forward's target velocity over this tick (the secant); None when it is off
+        x_d_dot = self.task.target_velocity(self._t_s, self.dt_s) if self.controller_config.feedforward else None
+        out = self.controller.command(self.plant.jacobian(), d, x_d_dot)
         clipped = self.plant.advance(out.u, self._t_s + self.dt_s)  # scripted obstacles at the end of this tick
         self._t_s += self.dt_s
         self._step += 1
@@ -346,10 +346,7 @@ class NullSpaceEnv(gym.Env):
         margin = self.safety_config.safety_margin_m
         terms = reward_terms(self.config.reward, self._error_px, a, self._clearances, margin, self._safety.in_collision)
         info = self._info(terms)
-        truncated = self.max_episode_steps is not None and self._step >= self.max_episode_steps
-        if truncated:
-            info["episode_safety"] = self.safety_monitor.summary()
-        return obs, reward(terms), False, truncated, info
+        return obs, reward(terms), False, False, info  # TimeLimit (gym.make) truncates
 
     def episode_safety(self) -> dict[str, Any]:
         """The safety summary of the episode so far (what ``info["episode_safety"]`` holds at its end)."""

@@ -1,4 +1,8 @@
-"""The env's observation: joint angles, normalised image quantities, per-link obstacle vectors and velocities."""
+"""The env's observation: joint angles, normalised image quantities, per-link obstacle vectors and velocities.
+
+Every key is 1-D (the per-link 3-vectors are laid out link after link), so SB3's ``check_env`` has nothing to warn
+about and ``FlattenObservation`` gives the same vector as before the keys were flat.
+"""
 
 from __future__ import annotations
 
@@ -35,9 +39,9 @@ class ObservationBuilder:
                 "image_error": spaces.Box(-b, b, (2,), np.float32),
                 "feature": spaces.Box(-b, b, (2,), np.float32),
                 "target": spaces.Box(-b, b, (2,), np.float32),
-                "link_obstacle_vector_m": spaces.Box(-R, R, (n, 3), np.float32),
+                "link_obstacle_vector_m": spaces.Box(-R, R, (3 * n,), np.float32),
                 "link_obstacle_distance_m": spaces.Box(-R, R, (n,), np.float32),
-                "obstacle_velocity_m_s": spaces.Box(-v, v, (n, 3), np.float32),
+                "obstacle_velocity_m_s": spaces.Box(-v, v, (3 * n,), np.float32),
             }
         )
 
@@ -77,7 +81,7 @@ class ObservationBuilder:
             "image_error": np.array((min(max(fu - tu, -b), b), min(max(fv - tv, -b), b)), dtype=np.float32),
             "feature": np.array((fu, fv), dtype=np.float32),
             "target": np.array((tu, tv), dtype=np.float32),
-            "link_obstacle_vector_m": vec,
+            "link_obstacle_vector_m": vec.reshape(-1),  # flat (x, y, z per link): 1-D keys, as SB3 expects
             "link_obstacle_distance_m": dist,
-            "obstacle_velocity_m_s": vel,
+            "obstacle_velocity_m_s": vel.reshape(-1),
         }

@@ -279,13 +279,7 @@ def make_env_fn(cfg: LoadedConfig, entry: ScenarioEntry, rank: int, max_episode_
         if entry.scenario_split:
             kwargs["scenario_split"] = entry.scenario_split
         env_id = entry.env_id or cfg.train.env_id
-        if max_episode_steps is not None:
-            # gym.make's own max_episode_steps sets the TimeLimit; the env kwarg of the same name (its own
-            # truncation and episode summary) is set on the instance so both cut at the same step
-            env = gym.make(env_id, max_episode_steps=max_episode_steps, **kwargs)
-            env.unwrapped.max_episode_steps = max_episode_steps
-        else:
-            env = gym.make(env_id, **kwargs)
+        env = gym.make(env_id, max_episode_steps=max_episode_steps, **kwargs)  # None: the registered limit
         env = FlattenObservation(env)
         if cfg.train.residual.base != "none":
             res = cfg.train.residual
