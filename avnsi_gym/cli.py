@@ -117,7 +117,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     print(f"  Task 1 max |e| while the human input is active: {fmt(t1['max_error_during_input_px'], 'px', 3)}")
     print(
         f"  Task 2 RMS after the first lap: {fmt(t2['rms_px'], 'px')} adaptive, "
-        f"{fmt(t2['rms_no_adapt_px'], 'px')} without"
+        f"{fmt(t2['rms_no_adapt_px'], 'px')} without, {fmt(t2['rms_feedforward_px'], 'px')} with the feed-forward"
     )
     out = Path(args.out).resolve()
     print(f"wrote {out / 'report.md'}, {out / 'results.json'} and {len(r['figures'])} figures in {out}")

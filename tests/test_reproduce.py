@@ -61,6 +61,8 @@ def test_results_json_has_the_paper_numbers(quick_run):
     assert res["task2"]["max_px"] >= res["task2"]["rms_px"] > 0
     lo, hi = res["task2"]["rms_median_ci_px"]  # bootstrap CI of the median over the cameras
     assert lo <= res["task2"]["rms_px"] <= hi
+    # the tracking feed-forward removes most of the proportional law's lag
+    assert 0 < res["task2"]["rms_feedforward_px"] < 0.5 * res["task2"]["rms_px"]
     if res["task1"]["t5_median_ci_s"] is not None:
         lo, hi = res["task1"]["t5_median_ci_s"]
         assert lo <= res["task1"]["t5_median_s"] <= hi

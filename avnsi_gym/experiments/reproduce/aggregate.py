@@ -14,6 +14,7 @@ from avnsi_gym.control import ControllerConfig
 from avnsi_gym.experiments.reproduce.episode import Runs
 from avnsi_gym.experiments.reproduce.plan import (
     ADAPTIVE,
+    FEEDFORWARD,
     NO_ADAPTATION,
     NO_INPUT,
     SENSITIVITY_L_Z_FACTORS,
@@ -253,8 +254,12 @@ def task2_stats(runs: Runs, seeds: list[int]) -> Task2Stats:
     no_input_seeds = [i for i in seeds if (TASK2, NO_INPUT, i) in runs]
     with_input, without = runs[(TASK2, ADAPTIVE, 0)], runs[(TASK2, NO_INPUT, 0)]
     deviation = tuple(_max_abs_difference(with_input.trajectory["q"], without.trajectory["q"]).tolist())
+    feedforward = [r.rms_after_first_lap_px for r in _summaries(runs, TASK2, FEEDFORWARD, seeds)]
     return Task2Stats(
         **_task2_tracking(adaptive, fixed),
+        rms_feedforward_px=median_or_none(feedforward),
+        rms_iqr_feedforward_px=quantiles_none_as_inf(feedforward)[1],
+        rms_median_ci_feedforward_px=median_ci(feedforward),
         **_task2_lag(adaptive, fixed, runs),
         **_task2_input_effect(runs, adaptive, no_input_seeds),
         seed0=Task2Camera0(adaptive[0], fixed[0], without.summary, deviation),

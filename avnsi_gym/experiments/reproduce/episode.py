@@ -202,8 +202,8 @@ def run_job(job: Job) -> EpisodeResult:
     kwargs: dict[str, Any] = {"scenario": scenario, "sim_mode": job.sim_mode}
     if job.variant == NO_ADAPTATION:
         kwargs["adaptation"] = False
-    if job.L_z is not None:
-        kwargs["controller_overrides"] = {"L_z": job.L_z}
+    if job.controller_overrides:
+        kwargs["controller_overrides"] = job.controller_overrides
     env, operator = gym.make(env_id, **kwargs), "none" if job.variant == NO_INPUT else "paper"
     try:
         traj, depth_steps_m = _run_logged(env, job, operator)

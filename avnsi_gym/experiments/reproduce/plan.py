@@ -36,6 +36,8 @@ ADAPTIVE = "adaptive"
 NO_ADAPTATION = "no_adaptation"
 #: adaptive, with the ``none`` operator
 NO_INPUT = "no_input"
+#: adaptive, with the tracking feed-forward (``controller: {feedforward: true}``; beyond the paper)
+FEEDFORWARD = "feedforward"
 
 #: (task, variant, seed): how a job and its result are looked up
 JobKey = tuple[str, str, int]
@@ -53,6 +55,12 @@ class Job:
     max_steps: int
     keep: bool  #: return the whole trajectory (for figures)
     L_z: float | None = None  #: override of the controller preset's L_z (normalised units, x I4)
+
+    @property
+    def controller_overrides(self) -> dict[str, object]:
+        """What this job changes in the task's controller preset."""
+        overrides: dict[str, object] = {} if self.L_z is None else {"L_z": self.L_z}
+        return overrides | ({"feedforward": True} if self.variant == FEEDFORWARD else {})
 
     @property
     def key(self) -> JobKey:
@@ -86,6 +94,7 @@ def _camera_jobs(seed: int, sim_mode: str, steps: tuple[int, int, int], l_z: tup
         Job(TASK1, NO_ADAPTATION, seed, sim_mode, stats_steps, keep),
         Job(TASK2, ADAPTIVE, seed, sim_mode, task2_steps, keep),
         Job(TASK2, NO_ADAPTATION, seed, sim_mode, task2_steps, keep),
+        Job(TASK2, FEEDFORWARD, seed, sim_mode, task2_steps, False),
     ]
     if seed < NO_INPUT_CAMERAS:
         jobs.append(Job(TASK2, NO_INPUT, seed, sim_mode, task2_steps, keep))

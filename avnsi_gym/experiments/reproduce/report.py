@@ -194,6 +194,9 @@ def _task2_table(r: ReproduceResults) -> list[str]:
         f"{_median_iqr(t2.rms_px, t2.rms_iqr_px, 'px', t2.rms_median_ci_px)} | "
         f"{_median_iqr(t2.rms_no_adapt_px, t2.rms_iqr_no_adapt_px, 'px')} | — |",
         f"| max \\|e\\|, worst camera | {_fixed(t2.max_px, 'px')} | {_fixed(t2.max_no_adapt_px, 'px')} | — |",
+        f"| RMS \\|e\\| with the tracking feed-forward (beyond the paper), median (IQR) | "
+        f"{_median_iqr(t2.rms_feedforward_px, t2.rms_iqr_feedforward_px, 'px', t2.rms_median_ci_feedforward_px)} "
+        "| | — |",
         f"| RMS \\|e\\| with / without human input (adaptive, cameras 0–{last}) | "
         f"{_fixed(t2.rms_no_input_same_cameras_px, 'px')} / {_fixed(t2.rms_no_input_px, 'px')} | | “independent of "
         "human involvement” |",

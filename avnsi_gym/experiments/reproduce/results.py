@@ -214,6 +214,10 @@ class Task2Stats:
     max_no_adapt_px: float | None
     rms_during_input_px: float | None
     rms_without_input_px: float | None
+    # with the tracking feed-forward (an extension beyond the paper)
+    rms_feedforward_px: float | None
+    rms_iqr_feedforward_px: Quartiles
+    rms_median_ci_feedforward_px: list[float] | None
     max_null_space_leak_m_s: float | None
     # the exact-model lag and the depth ratio that scales it
     first_lap_end_s: float
