@@ -52,6 +52,8 @@ def test_occluded_marker_is_not_visible_estimates_hold_then_converge_again():
             assert np.all(np.isfinite(info["x_px"]))
         np.testing.assert_array_equal(base.controller.theta_z_hat, tz)
         np.testing.assert_array_equal(base.controller.theta_k_hat, tk)
+        summary = base.episode_safety()  # hidden, not gone: "not detected" is not "left the image"
+        assert summary["marker_left_image"] is False and summary["feature_lost_s"] == pytest.approx(1.0)
         base.world.client.removeBody(blocker)
         base.world.obstacle_ids.remove(blocker)
         for _ in range(150):

@@ -165,6 +165,7 @@ def test_coworker_reach_makes_cost_fire_with_zero_intent_and_fills_episode_safet
             "effort_rad",
             "joint_travel_rad",
             "marker_left_image",
+            "feature_lost_s",
             "ssm_violation_time_s",
             "max_force_ratio",
         ):

@@ -177,6 +177,7 @@ class SafetyMonitor:
         self._effort = 0.0
         self._travel = 0.0
         self._left_image = False
+        self._lost_steps = 0
         self._q_prev: np.ndarray | None = None
 
     def separation_m(self, person: PersonProximity | None) -> tuple[float, float]:
@@ -232,8 +233,12 @@ class SafetyMonitor:
         d_rad_s: np.ndarray,
         q: np.ndarray,
         feature_visible: bool,
+        feature_in_image: bool = True,
     ) -> None:
-        """Add one tick (its safety, task error, null-space leak, intent and joint angles) to the episode."""
+        """Add one tick (its safety, task error, null-space leak, intent and joint angles) to the episode.
+
+        ``feature_visible``: the sensor measured the feature; ``feature_in_image``: the feature's true projection
+        lies in the image, in front of the camera (a marker that turned away is in the image but not visible)."""
         self._n += 1
         contact = s.in_collision
         if contact:
@@ -252,7 +257,8 @@ class SafetyMonitor:
         if self._q_prev is not None:
             self._travel += float(_sum(np.abs(q - self._q_prev)))
         self._q_prev = np.array(q, dtype=float)
-        self._left_image = self._left_image or not feature_visible
+        self._left_image = self._left_image or not feature_in_image
+        self._lost_steps += int(not feature_visible)
 
     def summary(self, converged_px: float = 5.0) -> dict[str, Any]:
         """The episode summary (``info["episode_safety"]``)."""
@@ -276,4 +282,5 @@ class SafetyMonitor:
             "effort_rad": self._effort,
             "joint_travel_rad": self._travel,
             "marker_left_image": self._left_image,
+            "feature_lost_s": self._lost_steps * self.dt_s,
         }
