@@ -2,6 +2,7 @@
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import avnsi_gym  # noqa: F401  (registers the IDs)
