@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -338,3 +339,27 @@ def test_evaluate_cli_json_last_line_and_bad_name(tmp_path):
     bad = subprocess.run(cmd[:5] + ["telepathy"] + cmd[6:], capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0
     assert len(bad.stderr.strip().splitlines()) == 1 and "telepathy" in bad.stderr
+
+
+def test_a_scenario_file_gets_the_same_episodes_however_its_path_is_spelled(tmp_path, monkeypatch):
+    """Seeds derive from the file's content: copy.yaml, ./copy.yaml and the absolute path meet the same layouts."""
+    import os
+
+    text = (Path(avnsi_gym.__file__).parents[1] / "configs" / "scenarios" / "clutter.yaml").read_text()
+    (tmp_path / "copy.yaml").write_text(text)
+    (tmp_path / "renamed.yaml").write_text(text)
+    monkeypatch.chdir(tmp_path)
+    spellings = ["copy.yaml", f".{os.sep}copy.yaml", str(tmp_path / "copy.yaml"), "renamed.yaml"]
+    units = [resolve_scenarios([s], ENV)[0][0] for s in spellings]
+    assert len({u.seed_key for u in units}) == 1 and units[0].seed_key.startswith("sha256:")
+    results = []
+    for k, spelling in enumerate(spellings[:3]):
+        run = run_evaluation(
+            ENV, ["none"], [spelling], episodes=2, seed=0, out_dir=tmp_path / f"out{k}", max_steps=5, progress=False
+        )
+        rows = read_episodes(tmp_path / f"out{k}" / "episodes.csv")
+        results.append([(r["seed"], r["min_clearance_m"]) for r in rows])
+        assert run["episodes_run"] == 2
+    assert results[0] == results[1] == results[2]
+    (tmp_path / "copy.yaml").write_text(text + "\n# edited\n")
+    assert resolve_scenarios(["copy.yaml"], ENV)[0][0].seed_key != units[0].seed_key  # new content, new episodes

@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     episodes: dict[str, dict] = {}
     try:
         for i in tqdm(indices, desc=f"{unit.label} ({unit.split})", unit="episode", file=sys.stderr):
-            seed = episode_seed(args.seed, unit.label, i)
+            seed = episode_seed(args.seed, unit.seed_key, i)
             rec = replay_none(env, seed)
             res: dict = {"episode": i, "seed": seed, "none_collided": bool(rec["summary"]["collided"])}
             if res["none_collided"]:

@@ -27,9 +27,10 @@ also gets a summary row ``scenario = "split:heldout"`` pooling its scenarios' ep
 ``avnsi_gym/NullSpaceTrack-v0``; every other scenario in ``env_id``.
 
 **Seeds.** Episode ``i`` of scenario ``s`` is reset with the seed drawn from
-``numpy.random.SeedSequence([seed, zlib.crc32(s), i])`` (``s`` the ``scenario`` column's text), and the
-operator with the same seed: every operator meets the same layouts and cameras, and the same ``seed``
-gives the same table.
+``numpy.random.SeedSequence([seed, zlib.crc32(s), i])``, ``s`` what the scenario is: a shipped scenario's name, or
+``sha256:<hex>`` of a scenario file's content (so ``copy.yaml``, ``./copy.yaml`` and its absolute path meet the same
+episodes, on every machine); the operator gets the same seed: every operator meets the same layouts and cameras,
+and the same ``seed`` gives the same table.
 
 **Resume.** A rerun with the same ``out_dir`` skips the episodes already in ``episodes.csv`` (key:
 operator, scenario, split, episode, seed) and never duplicates a row; a partial last line (a process

@@ -48,6 +48,12 @@ class Unit:
     def key(self) -> UnitKey:
         return (self.label, self.split)
 
+    @property
+    def seed_key(self) -> str:
+        """What the episode seeds derive from: what the scenario *is* (a shipped scenario's name, a file's content
+        hash), so every spelling of a file's path, and every machine, meets the same layouts and cameras."""
+        return self.label if self.sha256 is None else f"sha256:{self.sha256}"
+
 
 @dataclass(frozen=True)
 class Job:

@@ -88,7 +88,7 @@ def run_evaluation(
         import_ray()
     check_operator_construction(ops, op_kwargs, {u.env_id for u in units})
     jobs = [  # canonical order: operator, unit, episode index
-        Job(op, op_kwargs.get(op, {}), u, i, episode_seed(run.seed, u.label, i), sim_mode, max_steps)
+        Job(op, op_kwargs.get(op, {}), u, i, episode_seed(run.seed, u.seed_key, i), sim_mode, max_steps)
         for op in ops
         for u in units
         for i in range(run.episodes)
