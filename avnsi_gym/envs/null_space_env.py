@@ -20,9 +20,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from avnsi_gym.config import ConfigError, field, load_config
+from avnsi_gym.config import ConfigError, build_config, field, load_config
 from avnsi_gym.control import AdaptiveVisionController, ControllerConfig
 from avnsi_gym.envs.observation import ObservationBuilder
+from avnsi_gym.envs.pixels import OBSERVATION_MODES, PixelConfig, PixelObserver
 from avnsi_gym.envs.plant import Plant
 from avnsi_gym.envs.reward import RewardConfig, reward, reward_terms
 from avnsi_gym.envs.tasks import CircleTask, SetpointTask
@@ -118,6 +119,21 @@ def _sensor_config(camera_mode: str, sensor: Any):
     return None
 
 
+def _pixel_config(observation_mode: str, pixels: Any) -> PixelConfig | None:
+    """The pixel observation's config (``None`` in ``state`` mode, which takes no ``pixels=``)."""
+    if observation_mode == "state":
+        if pixels is not None:
+            raise ValueError(
+                "pixels= configures observation_mode='pixels' or 'state+pixels'; it has no effect on 'state'"
+            )
+        return None
+    if isinstance(pixels, PixelConfig):
+        return pixels
+    if pixels is not None and not isinstance(pixels, Mapping):
+        raise ConfigError(f"pixels must be a mapping such as {{'width_px': 96, 'view': 'camera'}}, got {pixels!r}")
+    return build_config(PixelConfig, dict(pixels or {}), "pixels")
+
+
 def validate_action(action: Any) -> np.ndarray:
     """``action`` as a float64 array of shape (6,) clipped to [-1, 1]; ValueError for anything not a finite real
     numeric array of that shape."""
@@ -204,6 +220,8 @@ class NullSpaceEnv(gym.Env):
         scenario_split: str | None = None,
         safety: str | Mapping[str, Any] | SafetyConfig | None = None,
         physics_substeps: int = 8,
+        observation_mode: str = "state",
+        pixels: Mapping[str, Any] | PixelConfig | None = None,
         render_mode: str | None = None,
     ):
         # what pickle / deepcopy carry: the construction arguments, never the PyBullet client
@@ -222,6 +240,8 @@ class NullSpaceEnv(gym.Env):
         self.scenario_split = scenario_split or self.scenario.split
         self.safety_config = load_config(SafetyConfig, "safety", safety)
         self.physics_substeps = _positive_int("physics_substeps", physics_substeps)
+        self.observation_mode = _choice("observation_mode", observation_mode, OBSERVATION_MODES)
+        self.pixel_config = _pixel_config(observation_mode, pixels)
         if render_mode is not None:
             _choice("render_mode", render_mode, tuple(self.metadata["render_modes"]))
         self.render_mode = render_mode
@@ -257,7 +277,8 @@ class NullSpaceEnv(gym.Env):
         self._q_start = np.asarray(cfg.rendered_q_start_rad if rendered else cfg.q_start_rad)
         self._observe = ObservationBuilder(R, self.controller_config.image_scale_px)
         self.action_space = spaces.Box(-1.0, 1.0, (ur5.N_JOINTS,), np.float32)
-        self.observation_space = self._observe.space()
+        self._pixels = PixelObserver(world, self.pixel_config) if self.pixel_config is not None else None
+        self.observation_space = self._observation_space()
         self.true_camera: PinholeCamera | None = None
         self.controller: AdaptiveVisionController | None = None
         self._sensor_info: Mapping[str, Any] = {}
@@ -311,6 +332,8 @@ class NullSpaceEnv(gym.Env):
             )
         self.true_camera = cam
         self._view = CameraView.of(cam)
+        if self._pixels is not None:
+            self._pixels.reset(cam)
         ccfg = self.controller_config
         tz0, tk0 = sample_initial_estimates(rng, cam, self.camera_config, ccfg.image_scale_px, ccfg.n_k)
         self.sensor.reset(cam, rng)
@@ -387,12 +410,24 @@ class NullSpaceEnv(gym.Env):
             in_image = truth.depth_m > 0 and self._view.inside(*truth.x_px.tolist())
             self.safety_monitor.record(self._safety, self._error_px, leak, self._last_d, q, self._visible, in_image)
 
-    def _observation(self) -> dict[str, np.ndarray]:
+    def _observation_space(self) -> spaces.Space:
+        state = self._observe.space()
+        if self._pixels is None:
+            return state
+        if self.observation_mode == "pixels":
+            return self._pixels.space()
+        return spaces.Dict({**state.spaces, "pixels": self._pixels.space()})
+
+    def _observation(self) -> dict[str, np.ndarray] | np.ndarray:
         view = self._view
         velocity_of = self.scene.velocities_m_s(self._t_s)
-        return self._observe(
+        state = self._observe(
             self._x_px, self._x_d, (view.cu, view.cv), self._clearances, velocity_of, self.world.q_view
         )
+        if self._pixels is None:
+            return state
+        image = self._pixels()
+        return image if self.observation_mode == "pixels" else {**state, "pixels": image}
 
     def _info(self, reward_terms: dict[str, float] | None) -> dict[str, Any]:
         ctl = self.controller

@@ -124,6 +124,8 @@ FIGURES: tuple[tuple[str, str, str], ...] = (
     ("vec_subproc2_over_dummy1_ratio", "x", "SubprocVecEnv(2) / DummyVecEnv(1) env steps/s"),
     ("rendered_roi_steps_per_s", "steps/s", "env step, rendered camera, ROI"),
     ("rendered_full_steps_per_s", "steps/s", "env step, rendered camera, full frame"),
+    ("pixels_steps_per_s", "steps/s", "env step, observation_mode='pixels', 96x96 camera view (target >= 100)"),
+    ("state_over_pixels_ratio", "x", "env steps/s, state / pixels (kinematic, empty)"),
 )
 FIGURE_KEYS = tuple(k for k, _, _ in FIGURES)
 #: figures timed by wall clock only (torch threads or worker processes are not this thread's CPU time)
@@ -517,6 +519,7 @@ def _bench_envs() -> tuple[dict, dict, dict]:
         rendered = {
             "rendered_roi_steps_per_s": gym.make(ENV_ID, camera_mode="rendered"),
             "rendered_full_steps_per_s": gym.make(ENV_ID, camera_mode="rendered", sensor=FULL_FRAME_SENSOR),
+            "pixels_steps_per_s": gym.make(ENV_ID, observation_mode="pixels"),
         }
         bares = {key: _BareTick(env) for key, env in envs.items()}
     return envs, rendered, bares
@@ -536,8 +539,9 @@ def _measure_envs(fig: _Figures, envs: dict, bares: dict, rendered: dict, action
         fig.add(_ratio_key(mode, scen), fig.ratio(f"bare_{tag}_steps_per_s", f"{tag}_steps_per_s"))
     for key, env in rendered.items():
         fig.say(key)
-        n = b["rendered_steps"] if "roi" in key else b["rendered_full_steps"]
+        n = b["rendered_full_steps"] if "full" in key else b["rendered_steps"]
         fig.add(key, _step_loop(env, actions[:n], seed, record=False)[0])
+    fig.add("state_over_pixels_ratio", fig.ratio("kinematic_steps_per_s", "pixels_steps_per_s"))
 
 
 def _measure_parts(fig: _Figures, envs: dict, ctl0: Any, ticks: list, seed: int, b) -> None:
