@@ -15,87 +15,70 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
+
+def _run(*args: str) -> list[str]:
+    """``run ARGS --max-steps 2``: a run that fails on its arguments before its two steps."""
+    return ["run", *args, "--max-steps", "2"]
+
+
+def _quiet(command: str, *args: str) -> list[str]:
+    """``COMMAND ARGS --no-progress``."""
+    return [command, *args, "--no-progress"]
+
+
 #: (id, argv, words the message must contain (lower case)); ``{tmp}`` is the module's temporary folder
 OUR_ERRORS = [
-    ("demo-duration-zero", ["demo", "--out", "{tmp}/d0", "--duration", "0", "--no-progress"], ["duration"]),
-    ("demo-duration-inf", ["demo", "--out", "{tmp}/d1", "--duration", "inf", "--no-progress"], ["duration"]),
-    ("demo-duration-nan", ["demo", "--out", "{tmp}/d2", "--duration", "nan", "--no-progress"], ["duration"]),
-    (
-        "demo-negative-seed",
-        ["demo", "--out", "{tmp}/d3", "--seed", "-1", "--duration", "0.2", "--no-progress"],
-        ["seed"],
-    ),
-    ("demo-out-is-a-file", ["demo", "--out", "{tmp}/a_file", "--duration", "0.2", "--no-progress"], ["a_file"]),
+    ("demo-duration-zero", _quiet("demo", "--out", "{tmp}/d0", "--duration", "0"), ["duration"]),
+    ("demo-duration-inf", _quiet("demo", "--out", "{tmp}/d1", "--duration", "inf"), ["duration"]),
+    ("demo-duration-nan", _quiet("demo", "--out", "{tmp}/d2", "--duration", "nan"), ["duration"]),
+    ("demo-negative-seed", _quiet("demo", "--out", "{tmp}/d3", "--seed", "-1", "--duration", "0.2"), ["seed"]),
+    ("demo-out-is-a-file", _quiet("demo", "--out", "{tmp}/a_file", "--duration", "0.2"), ["a_file"]),
     ("run-max-steps-zero", ["run", "--max-steps", "0"], ["max-steps"]),
-    ("run-unknown-operator", ["run", "--operator", "telepathy", "--max-steps", "2"], ["telepathy"]),
-    (
-        "run-unknown-operator-kwarg",
-        ["run", "--operator", "repulsive", "--operator-arg", "bogus=1", "--max-steps", "2"],
-        ["bogus"],
-    ),
-    ("run-empty-operator-kwarg", ["run", "--operator-arg", "=1", "--max-steps", "2"], ["operator"]),
+    ("run-unknown-operator", _run("--operator", "telepathy"), ["telepathy"]),
+    ("run-unknown-operator-kwarg", _run("--operator", "repulsive", "--operator-arg", "bogus=1"), ["bogus"]),
+    ("run-empty-operator-kwarg", _run("--operator-arg", "=1"), ["operator"]),
     (
         "run-operator-overrides-not-a-mapping",
-        ["run", "--operator", "repulsive", "--operator-arg", "overrides=[1]", "--max-steps", "2"],
+        _run("--operator", "repulsive", "--operator-arg", "overrides=[1]"),
         ["overrides"],
     ),
-    ("run-operator-arg-without-value", ["run", "--operator-arg", "x", "--max-steps", "2"], ["key=value"]),
-    (
-        "run-bad-operator-value",
-        ["run", "--operator", "grab_link", "--operator-arg", "link=99", "--max-steps", "2"],
-        ["link"],
-    ),
+    ("run-operator-arg-without-value", _run("--operator-arg", "x"), ["key=value"]),
+    ("run-bad-operator-value", _run("--operator", "grab_link", "--operator-arg", "link=99"), ["link"]),
     (
         "run-paper-profile-file-bad",
-        ["run", "--operator", "paper", "--operator-arg", "config={tmp}/bad_paper.yaml", "--max-steps", "2"],
+        _run("--operator", "paper", "--operator-arg", "config={tmp}/bad_paper.yaml"),
         ["d_rad_s"],
     ),
-    ("run-unknown-env", ["run", "--env", "nope/Nope-v0", "--max-steps", "2"], ["nope"]),
-    ("run-foreign-env", ["run", "--env", "CartPole-v1", "--max-steps", "2"], ["cartpole"]),
-    ("run-unknown-scenario", ["run", "--scenario", "moon_base", "--max-steps", "2"], ["moon_base"]),
-    ("run-missing-scenario-file", ["run", "--scenario", "{tmp}/missing.yaml", "--max-steps", "2"], ["missing.yaml"]),
-    (
-        "run-malformed-scenario-file",
-        ["run", "--scenario", "{tmp}/malformed.yaml", "--max-steps", "2"],
-        ["malformed.yaml"],
-    ),
-    ("run-scenario-unknown-key", ["run", "--scenario", "{tmp}/unknown_key.yaml", "--max-steps", "2"], ["colour"]),
-    (
-        "run-scenario-start-beyond-limits",
-        ["run", "--scenario", "{tmp}/q_out.yaml", "--max-steps", "2"],
-        ["q_start_rad"],
-    ),
-    ("run-negative-seed", ["run", "--seed", "-1", "--max-steps", "2"], ["seed"]),
-    ("run-bad-render", ["run", "--render", "rgb", "--max-steps", "2"], ["render"]),
-    ("run-bad-record-suffix", ["run", "--record", "{tmp}/v.avi", "--max-steps", "2"], ["record"]),
-    ("reproduce-zero-cameras", ["reproduce", "--cameras", "0", "--out", "{tmp}/r0", "--no-progress"], ["cameras"]),
-    ("reproduce-negative-cameras", ["reproduce", "--cameras", "-3", "--out", "{tmp}/r1", "--no-progress"], ["cameras"]),
-    (
-        "reproduce-zero-workers",
-        ["reproduce", "--workers", "0", "--quick", "--out", "{tmp}/r2", "--no-progress"],
-        ["workers"],
-    ),
-    (
-        "reproduce-out-is-a-file",
-        ["reproduce", "--out", "{tmp}/a_file", "--quick", "--cameras", "1", "--no-progress"],
-        ["a_file"],
-    ),
-    ("bench-zero-repeats", ["bench", "--repeats", "0", "--no-progress"], ["repeats"]),
+    ("run-unknown-env", _run("--env", "nope/Nope-v0"), ["nope"]),
+    ("run-foreign-env", _run("--env", "CartPole-v1"), ["cartpole"]),
+    ("run-unknown-scenario", _run("--scenario", "moon_base"), ["moon_base"]),
+    ("run-missing-scenario-file", _run("--scenario", "{tmp}/missing.yaml"), ["missing.yaml"]),
+    ("run-malformed-scenario-file", _run("--scenario", "{tmp}/malformed.yaml"), ["malformed.yaml"]),
+    ("run-scenario-unknown-key", _run("--scenario", "{tmp}/unknown_key.yaml"), ["colour"]),
+    ("run-scenario-start-beyond-limits", _run("--scenario", "{tmp}/q_out.yaml"), ["q_start_rad"]),
+    ("run-negative-seed", _run("--seed", "-1"), ["seed"]),
+    ("run-bad-render", _run("--render", "rgb"), ["render"]),
+    ("run-bad-record-suffix", _run("--record", "{tmp}/v.avi"), ["record"]),
+    ("reproduce-zero-cameras", _quiet("reproduce", "--cameras", "0", "--out", "{tmp}/r0"), ["cameras"]),
+    ("reproduce-negative-cameras", _quiet("reproduce", "--cameras", "-3", "--out", "{tmp}/r1"), ["cameras"]),
+    ("reproduce-zero-workers", _quiet("reproduce", "--workers", "0", "--quick", "--out", "{tmp}/r2"), ["workers"]),
+    ("reproduce-out-is-a-file", _quiet("reproduce", "--out", "{tmp}/a_file", "--quick", "--cameras", "1"), ["a_file"]),
+    ("bench-zero-repeats", _quiet("bench", "--repeats", "0"), ["repeats"]),
     ("evaluate-negative-max-steps", ["evaluate", "--max-steps", "-3", "--out", "{tmp}/e0"], ["--max-steps"]),
     # an --out that cannot be written fails before any work (the bench would run for minutes first)
-    ("bench-out-under-a-file", ["bench", "--out", "{tmp}/a_file/b.json", "--no-progress"], ["--out", "a_file"]),
-    ("demo-too-long", ["demo", "--out", "{tmp}/dl", "--duration", "100", "--no-progress"], ["duration", "40"]),
-    ("run-record-is-a-folder", ["run", "--record", "{tmp}", "--max-steps", "2"], ["--record", "folder"]),
+    ("bench-out-under-a-file", _quiet("bench", "--out", "{tmp}/a_file/b.json"), ["--out", "a_file"]),
+    ("demo-too-long", _quiet("demo", "--out", "{tmp}/dl", "--duration", "100"), ["duration", "40"]),
+    ("run-record-is-a-folder", _run("--record", "{tmp}"), ["--record", "folder"]),
     (
         "run-operator-kwarg-lists-accepted",
-        ["run", "--operator", "none", "--operator-arg", "gain=1", "--max-steps", "2"],
+        _run("--operator", "none", "--operator-arg", "gain=1"),
         ["gain", "takes no arguments"],
     ),
     ("train-empty-config", ["train", "--config", "{tmp}/empty.yaml", "--out", "{tmp}/t0"], ["empty.yaml", "empty"]),
     ("train-unknown-preset", ["train", "--config", "nosuch", "--out", "{tmp}/t1"], ["nosuch", "ppo, sac"]),
     (
         "bench-negative-threads",
-        ["bench", "--budget", "tiny", "--repeats", "1", "--torch-threads", "-1", "--no-progress"],
+        _quiet("bench", "--budget", "tiny", "--repeats", "1", "--torch-threads", "-1"),
         ["--torch-threads"],
     ),
 ]
