@@ -1,5 +1,7 @@
 """Shared helpers of the test suite."""
 
+import math
+
 import numpy as np
 
 from avnsi_gym.robot.ur5 import fk_dh
@@ -28,3 +30,25 @@ def push_joints_2_and_3_after_convergence(env, seed=0, settle_steps=180, push_st
         obs, _, _, _, info = env.step(a)
         worst = max(worst, info["task_error_px"])
     return float(np.max(np.abs(info["q"] - q_before))), worst
+
+
+def finite_everywhere(value) -> bool:
+    """No NaN or inf anywhere in a (nested) dict / list / tuple of numbers and float arrays."""
+    if isinstance(value, dict):
+        return all(finite_everywhere(v) for v in value.values())
+    if isinstance(value, (list, tuple)):
+        return all(finite_everywhere(v) for v in value)
+    if isinstance(value, np.ndarray) and value.dtype.kind == "f":
+        return bool(np.all(np.isfinite(value)))
+    if isinstance(value, (float, np.floating)):
+        return math.isfinite(float(value))
+    return True
+
+
+def rss_mb() -> float:
+    """This process's resident memory (VmRSS) [MB]."""
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    raise RuntimeError("no VmRSS in /proc/self/status")

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-import gymnasium as gym
 import numpy as np
 import pybullet
 import pytest
@@ -28,7 +27,6 @@ import yaml
 from avnsi_gym.operators.planning import rotation_rpy as rot_rpy
 from avnsi_gym.resources import ur5_urdf_path
 from avnsi_gym.robot import ur5
-from avnsi_gym.sim import BulletWorld
 from tests.helpers import Q_START, random_camera
 
 TOL_M = 1e-3  # the reported clearance matches the geometry within 1 mm
@@ -248,21 +246,18 @@ def test_rpy_helpers_match_pybullet(rng):
         np.testing.assert_allclose(rpy_of(R_pb), rpy, atol=1e-9)
 
 
-def test_modelled_link_frames_are_pybullets():
+def test_modelled_link_frames_are_pybullets(make_world):
     """The cylinders are placed in the frames PyBullet uses for the links."""
-    w = BulletWorld()
-    try:
-        rng = np.random.default_rng(3)
-        for _ in range(10):
-            q = rng.uniform(-np.pi, np.pi, 6)
-            w.set_q(q)
-            for T, link in zip(link_frames(q), w.link_ids, strict=True):
-                st = w.client.getLinkState(w.robot_id, link, computeForwardKinematics=True)
-                R = np.array(w.client.getMatrixFromQuaternion(st[5])).reshape(3, 3)
-                np.testing.assert_allclose(T[:3, 3], st[4], atol=1e-6)
-                np.testing.assert_allclose(T[:3, :3], R, atol=1e-6)
-    finally:
-        w.close()
+    w = make_world()
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        w.set_q(q)
+        for T, link in zip(link_frames(q), w.link_ids, strict=True):
+            st = w.client.getLinkState(w.robot_id, link, computeForwardKinematics=True)
+            R = np.array(w.client.getMatrixFromQuaternion(st[5])).reshape(3, 3)
+            np.testing.assert_allclose(T[:3, 3], st[4], atol=1e-6)
+            np.testing.assert_allclose(T[:3, :3], R, atol=1e-6)
 
 
 @pytest.mark.parametrize("shape", SHAPES)
@@ -278,27 +273,24 @@ def test_reference_geometry_recovers_the_constructed_clearance(shape):
 
 
 @pytest.mark.parametrize("shape", SHAPES)
-def test_world_clearance_matches_the_geometry(shape):
+def test_world_clearance_matches_the_geometry(make_world, shape):
     rng = np.random.default_rng({"sphere": 11, "box": 12, "capsule_parallel": 13, "capsule_crossing": 14}[shape])
-    w = BulletWorld()
+    w = make_world()
     errors = []
-    try:
-        for _ in range(8):
-            q, obs, ref, _ = draw_placement(rng, shape, (0.005, 0.2))
-            w.set_q(q)
-            body = w.add_obstacle(**_spec(obs))
-            cl = w.link_clearances(QUERY_RADIUS_M)
-            w.clear_obstacles()
-            got = cl[FOREARM]
-            assert got.obstacle == body
-            nearest = int(np.argmin([cp.distance_m for cp in cl]))
-            assert nearest == FOREARM, [cp.distance_m for cp in cl]
-            assert np.linalg.norm(got.vector_m) == pytest.approx(got.distance_m, abs=1e-6)
-            errors.append(got.distance_m - ref)
-        errors = np.array(errors)
-        assert np.all(np.abs(errors) <= TOL_BY_SHAPE_M[shape]), f"{shape}: reported - exact [m] = {errors.tolist()}"
-    finally:
-        w.close()
+    for _ in range(8):
+        q, obs, ref, _ = draw_placement(rng, shape, (0.005, 0.2))
+        w.set_q(q)
+        body = w.add_obstacle(**_spec(obs))
+        cl = w.link_clearances(QUERY_RADIUS_M)
+        w.clear_obstacles()
+        got = cl[FOREARM]
+        assert got.obstacle == body
+        nearest = int(np.argmin([cp.distance_m for cp in cl]))
+        assert nearest == FOREARM, [cp.distance_m for cp in cl]
+        assert np.linalg.norm(got.vector_m) == pytest.approx(got.distance_m, abs=1e-6)
+        errors.append(got.distance_m - ref)
+    errors = np.array(errors)
+    assert np.all(np.abs(errors) <= TOL_BY_SHAPE_M[shape]), f"{shape}: reported - exact [m] = {errors.tolist()}"
 
 
 def _scenario_file(tmp_path, k: int, obs: dict, q: np.ndarray | None) -> str:
@@ -311,7 +303,7 @@ def _scenario_file(tmp_path, k: int, obs: dict, q: np.ndarray | None) -> str:
 
 
 @pytest.mark.parametrize("shape", SHAPES)
-def test_env_reports_the_geometric_clearance_and_link(tmp_path, shape):
+def test_env_reports_the_geometric_clearance_and_link(make_env, tmp_path, shape):
     """A scenario file with one fixed obstacle; the start pose from the file or from ``reset(options=...)``."""
     rng = np.random.default_rng({"sphere": 21, "box": 22, "capsule_parallel": 23, "capsule_crossing": 24}[shape])
     camera = random_camera(np.random.default_rng(0))
@@ -321,16 +313,13 @@ def test_env_reports_the_geometric_clearance_and_link(tmp_path, shape):
         q, obs, ref, _ = draw_placement(rng, shape, (ENV_MARGIN_M + 0.015, 0.2))
         via_options = k % 2 == 1
         path = _scenario_file(tmp_path, k, obs, None if via_options else q)
-        env = gym.make("avnsi_gym/NullSpaceReach-v0", scenario=path, fixed_camera=camera)
-        try:
-            observation, info = env.reset(seed=k, options={"q_start_rad": q} if via_options else None)
-            np.testing.assert_allclose(info["q"], q, atol=1e-12)
-            assert info["closest_link"] == FOREARM
-            assert info["closest_obstacle"] == 0
-            assert not info["in_collision"] and info["cost"] == 0.0
-            assert observation["link_obstacle_distance_m"][FOREARM] == pytest.approx(info["min_clearance_m"], abs=1e-6)
-            errors.append(info["min_clearance_m"] - ref)
-        finally:
-            env.close()
+        env = make_env(scenario=path, fixed_camera=camera)
+        observation, info = env.reset(seed=k, options={"q_start_rad": q} if via_options else None)
+        np.testing.assert_allclose(info["q"], q, atol=1e-12)
+        assert info["closest_link"] == FOREARM
+        assert info["closest_obstacle"] == 0
+        assert not info["in_collision"] and info["cost"] == 0.0
+        assert observation["link_obstacle_distance_m"][FOREARM] == pytest.approx(info["min_clearance_m"], abs=1e-6)
+        errors.append(info["min_clearance_m"] - ref)
     errors = np.array(errors)
     assert np.all(np.abs(errors) <= TOL_BY_SHAPE_M[shape]), f"{shape}: reported - exact [m] = {errors.tolist()}"

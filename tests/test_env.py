@@ -40,38 +40,32 @@ def test_registry_has_both_paper_tasks():
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_gymnasium_and_sb3_check_env(env_id):
-    env = gym.make(env_id)
-    try:
-        gym_check_env(env.unwrapped, skip_render_check=True)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            sb3_check_env(env.unwrapped, warn=True)
-        assert not [str(w.message) for w in caught if "observation" in str(w.message)]  # every key is 1-D
-        flat = gym.wrappers.FlattenObservation(env)
-        obs, _ = flat.reset(seed=0)
-        assert flat.observation_space.contains(obs)
-    finally:
-        env.close()
+def test_gymnasium_and_sb3_check_env(make_env, env_id):
+    env = make_env(env_id)
+    gym_check_env(env.unwrapped, skip_render_check=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sb3_check_env(env.unwrapped, warn=True)
+    assert not [str(w.message) for w in caught if "observation" in str(w.message)]  # every key is 1-D
+    flat = gym.wrappers.FlattenObservation(env)
+    obs, _ = flat.reset(seed=0)
+    assert flat.observation_space.contains(obs)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_info_keys_and_introspection(env_id):
-    env = gym.make(env_id)
-    try:
-        obs, info = env.reset(seed=3)
-        obs, reward, term, trunc, info = env.step(env.action_space.sample())
-        for k in INFO_KEYS:
-            assert k in info, k
-        base = env.unwrapped
-        # the env's reported feature equals the true camera's projection of the sim's marker
-        np.testing.assert_allclose(base.true_camera.project(base.feature_position_m()), info["x_px"], atol=1e-9)
-        assert info["task_error_px"] == pytest.approx(np.linalg.norm(info["x_px"] - info["x_d_px"]))
-        assert info["depth_true_m"] == pytest.approx(base.true_camera.depth(base.feature_position_m()))
-        assert base.controller.theta_z_hat.shape == (4,) and base.controller.theta_k_hat.shape == (15,)
-        assert np.isfinite(reward)
-    finally:
-        env.close()
+def test_info_keys_and_introspection(make_env, env_id):
+    env = make_env(env_id)
+    obs, info = env.reset(seed=3)
+    obs, reward, term, trunc, info = env.step(env.action_space.sample())
+    for k in INFO_KEYS:
+        assert k in info, k
+    base = env.unwrapped
+    # the env's reported feature equals the true camera's projection of the sim's marker
+    np.testing.assert_allclose(base.true_camera.project(base.feature_position_m()), info["x_px"], atol=1e-9)
+    assert info["task_error_px"] == pytest.approx(np.linalg.norm(info["x_px"] - info["x_d_px"]))
+    assert info["depth_true_m"] == pytest.approx(base.true_camera.depth(base.feature_position_m()))
+    assert base.controller.theta_z_hat.shape == (4,) and base.controller.theta_k_hat.shape == (15,)
+    assert np.isfinite(reward)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -98,13 +92,11 @@ def test_same_seed_same_episode(env_id):
                 np.testing.assert_array_equal(ia[k], ib[k])
 
 
-def test_different_seeds_draw_different_cameras():
-    env = gym.make("avnsi_gym/NullSpaceReach-v0")
+def test_different_seeds_draw_different_cameras(env):
     env.reset(seed=1)
     k1 = env.unwrapped.true_camera.K.copy()
     env.reset(seed=2)
     assert not np.array_equal(k1, env.unwrapped.true_camera.K)
-    env.close()
 
 
 @pytest.mark.parametrize(
@@ -118,12 +110,10 @@ def test_different_seeds_draw_different_cameras():
         (None, "shape"),
     ],
 )
-def test_bad_actions_raise(action, match):
-    env = gym.make("avnsi_gym/NullSpaceReach-v0")
+def test_bad_actions_raise(env, action, match):
     env.reset(seed=0)
     with pytest.raises(ValueError, match=match):
         env.step(action)
-    env.close()
 
 
 def test_bad_kwargs_raise_clear_errors(tmp_path):
@@ -146,43 +136,36 @@ def test_bad_kwargs_raise_clear_errors(tmp_path):
         gym.make("avnsi_gym/NullSpaceReach-v0", controller="no_such_preset")
 
 
-def test_null_space_isolation_with_zero_task_gain():
+def test_null_space_isolation_with_zero_task_gain(make_env):
     """K_p = 0: a steady intent d reshapes the arm (> 0.3 rad) while the marker stays (< 0.1 mm).
 
     What remains is the zero-order-hold drift of a 30 Hz command, O(dt |d|^2).
     """
-    env = gym.make("avnsi_gym/NullSpaceReach-v0", controller_overrides={"K_p": [0.0, 0.0]}, adaptation=False)
+    env = make_env(controller_overrides={"K_p": [0.0, 0.0]}, adaptation=False)
     rng = np.random.default_rng(0)
-    try:
-        for seed in range(3):
-            obs, info = env.reset(seed=seed)
-            r0 = env.unwrapped.feature_position_m()
-            q0 = info["q"]
-            a = rng.uniform(-1, 1, 6)
-            a *= 0.1 / np.max(np.abs(a))
-            leak = 0.0
-            for _ in range(300):  # 10 s
-                obs, _, _, _, info = env.step(a)
-                leak = max(leak, info["null_space_leak"])
-            moved = np.linalg.norm(env.unwrapped.feature_position_m() - r0)
-            assert np.max(np.abs(info["q"] - q0)) > 0.3
-            assert moved < 1e-4
-            assert leak < 1e-12
-    finally:
-        env.close()
+    for seed in range(3):
+        obs, info = env.reset(seed=seed)
+        r0 = env.unwrapped.feature_position_m()
+        q0 = info["q"]
+        a = rng.uniform(-1, 1, 6)
+        a *= 0.1 / np.max(np.abs(a))
+        leak = 0.0
+        for _ in range(300):  # 10 s
+            obs, _, _, _, info = env.step(a)
+            leak = max(leak, info["null_space_leak"])
+        moved = np.linalg.norm(env.unwrapped.feature_position_m() - r0)
+        assert np.max(np.abs(info["q"] - q0)) > 0.3
+        assert moved < 1e-4
+        assert leak < 1e-12
 
 
-def test_null_space_input_does_not_disturb_the_task():
+def test_null_space_input_does_not_disturb_the_task(env):
     """After convergence, the paper's d = [0, .3, -.3, 0, 0, 0] rad/s moves the arm but not the image feature."""
-    env = gym.make("avnsi_gym/NullSpaceReach-v0")
-    try:
-        moved, worst = push_joints_2_and_3_after_convergence(env)
-        assert moved > 0.3
-        # what is left is the 30 Hz zero-order hold, corrected every tick (0.005 px here; 0.086 px from the
-        # rendered mode's marker-up start; the paper's bound is 27 px)
-        assert worst < 0.01
-    finally:
-        env.close()
+    moved, worst = push_joints_2_and_3_after_convergence(env)
+    assert moved > 0.3
+    # what is left is the 30 Hz zero-order hold, corrected every tick (0.005 px here; 0.086 px from the
+    # rendered mode's marker-up start; the paper's bound is 27 px)
+    assert worst < 0.01
 
 
 def _v_sequence(seed, **kw):
@@ -229,8 +212,8 @@ def test_task1_converges_and_adaptation_is_faster_for_most_cameras():
     assert faster >= 8
 
 
-def test_rgb_array_render_and_close_twice():
-    env = gym.make("avnsi_gym/NullSpaceReach-v0", render_mode="rgb_array")
+def test_rgb_array_render_and_close_twice(make_env):
+    env = make_env(render_mode="rgb_array")
     env.reset(seed=0)
     img = env.render()
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
@@ -239,8 +222,8 @@ def test_rgb_array_render_and_close_twice():
     env.close()
 
 
-def test_track_target_follows_table1_circle():
-    env = gym.make("avnsi_gym/NullSpaceTrack-v0")
+def test_track_target_follows_table1_circle(make_env):
+    env = make_env("avnsi_gym/NullSpaceTrack-v0")
     obs, info = env.reset(seed=0)
     base = env.unwrapped
     t0 = base.config.circle_t0_s
@@ -248,7 +231,6 @@ def test_track_target_follows_table1_circle():
         phase = np.pi / 15 * max(t - t0, 0.0)
         np.testing.assert_allclose(base.task.target(t), [720 + 100 * np.cos(phase), 540 + 100 * np.sin(phase)])
     assert base.controller_config.K_p == [5.0, 5.0] and base.controller_config.c_d == 0.5
-    env.close()
 
 
 def test_paper_literal_gains_are_practically_the_ablation():
@@ -272,26 +254,20 @@ def test_paper_literal_gains_are_practically_the_ablation():
 
 
 @pytest.mark.parametrize("env_id", avnsi_gym.ENV_IDS)
-def test_time_limit_is_the_one_place_that_truncates_and_the_summary_comes_with_it(env_id):
+def test_time_limit_is_the_one_place_that_truncates_and_the_summary_comes_with_it(make_env, env_id):
     """gym.make(id, max_episode_steps=N): step N truncates and carries info["episode_safety"]; no step before
     it does; the env itself never truncates."""
-    env = gym.make(env_id, max_episode_steps=10)
-    try:
-        env.reset(seed=0)
-        for k in range(1, 11):
-            _, _, terminated, truncated, info = env.step(np.zeros(6))
-            assert not terminated
-            assert truncated == (k == 10) and ("episode_safety" in info) == (k == 10)
-        assert info["episode_safety"] == env.unwrapped.episode_safety()
-        assert env.unwrapped.step(np.zeros(6))[3] is False  # unwrapped: no truncation of its own
-    finally:
-        env.close()
+    env = make_env(env_id, max_episode_steps=10)
+    env.reset(seed=0)
+    for k in range(1, 11):
+        _, _, terminated, truncated, info = env.step(np.zeros(6))
+        assert not terminated
+        assert truncated == (k == 10) and ("episode_safety" in info) == (k == 10)
+    assert info["episode_safety"] == env.unwrapped.episode_safety()
+    assert env.unwrapped.step(np.zeros(6))[3] is False  # unwrapped: no truncation of its own
 
 
 @pytest.mark.parametrize("control_hz", [30.0, 60.0])
-def test_render_fps_follows_the_control_rate(control_hz):
-    env = gym.make("avnsi_gym/NullSpaceReach-v0", env_config={"control_hz": control_hz})
-    try:
-        assert env.metadata["render_fps"] == control_hz and env.unwrapped.metadata["render_fps"] == control_hz
-    finally:
-        env.close()
+def test_render_fps_follows_the_control_rate(make_env, control_hz):
+    env = make_env(env_config={"control_hz": control_hz})
+    assert env.metadata["render_fps"] == control_hz and env.unwrapped.metadata["render_fps"] == control_hz

@@ -10,7 +10,6 @@ import textwrap
 import time
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -95,7 +94,7 @@ def test_tiny_grid_writes_rows_and_summary(baseline):
     assert stored["seed"] == 0 and stored["env_id"] == ENV and stored["max_steps"] == 20
 
 
-def test_same_seed_same_table_other_seed_other_layouts(baseline, tmp_path):
+def test_same_seed_same_table_other_seed_other_layouts(make_env, baseline, tmp_path):
     out, _ = baseline
     _run(tmp_path / "same")
     assert (tmp_path / "same" / FILES["episodes"]).read_bytes() == (out / FILES["episodes"]).read_bytes()
@@ -107,14 +106,11 @@ def test_same_seed_same_table_other_seed_other_layouts(baseline, tmp_path):
     assert all(a[k]["seed"] != b[k]["seed"] for k in a)
     assert any(a[k]["min_clearance_m"] != b[k]["min_clearance_m"] for k in a)
     # the clutter layouts themselves differ
-    env = gym.make(ENV, scenario="clutter", scenario_split="heldout")
-    try:
-        layouts = []
-        for s in (a[("clutter", 0)]["seed"], b[("clutter", 0)]["seed"]):
-            env.reset(seed=s)
-            layouts.append([tuple(np.round(o.spec.position_m, 6)) for o in env.unwrapped.obstacles])
-    finally:
-        env.close()
+    env = make_env(ENV, scenario="clutter", scenario_split="heldout")
+    layouts = []
+    for s in (a[("clutter", 0)]["seed"], b[("clutter", 0)]["seed"]):
+        env.reset(seed=s)
+        layouts.append([tuple(np.round(o.spec.position_m, 6)) for o in env.unwrapped.obstacles])
     assert layouts[0] != layouts[1]
 
 

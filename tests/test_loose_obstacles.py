@@ -37,8 +37,7 @@ def _position(world: BulletWorld, body: int) -> np.ndarray:
     return np.array(world.client.getBasePositionAndOrientation(body)[0])
 
 
-def _world_with_box(mass_kg: float) -> tuple[BulletWorld, int, np.ndarray]:
-    w = BulletWorld()
+def _world_with_box(w: BulletWorld, mass_kg: float) -> tuple[BulletWorld, int, np.ndarray]:
     w.set_q(Q_LOW)
     p0 = _box_in_the_sweep()
     body = w.add_obstacle("box", p0, half_extents_m=BOX_HALF_M, mass_kg=mass_kg)
@@ -46,57 +45,48 @@ def _world_with_box(mass_kg: float) -> tuple[BulletWorld, int, np.ndarray]:
     return w, body, p0
 
 
-def test_loose_box_rests_on_the_bench_until_the_arm_pushes_it():
-    w, box, p0 = _world_with_box(0.2)
-    try:
-        w.configure_dynamics(CONTROL_DT_S / SUBSTEPS)
-        assert w.client.getDynamicsInfo(box, -1)[0] == pytest.approx(0.2)
-        for _ in range(15):  # the arm holds still: the box stays where it stands
-            w.step_dynamic(np.zeros(6), SUBSTEPS)
-        rest = _position(w, box)
-        assert np.linalg.norm(rest - p0) < 1e-3
-        assert w.contact_normal_forces_n().get(box, 0.0) == 0.0
-        force = 0.0
-        for _ in range(30):  # 1 rad of base rotation; the box is 0.45 rad ahead
-            w.step_dynamic(PAN, SUBSTEPS)
-            force = max(force, w.contact_normal_forces_n().get(box, 0.0))
-        moved = _position(w, box) - rest
-        assert force > 0.0
-        assert np.linalg.norm(moved[:2]) > 0.05, moved  # pushed across the bench
-        assert _position(w, box)[2] > 0.0  # on the bench, not through it
-        assert w.q[0] > 0.9  # the light box did not stop the arm
-    finally:
-        w.close()
+def test_loose_box_rests_on_the_bench_until_the_arm_pushes_it(make_world):
+    w, box, p0 = _world_with_box(make_world(), 0.2)
+    w.configure_dynamics(CONTROL_DT_S / SUBSTEPS)
+    assert w.client.getDynamicsInfo(box, -1)[0] == pytest.approx(0.2)
+    for _ in range(15):  # the arm holds still: the box stays where it stands
+        w.step_dynamic(np.zeros(6), SUBSTEPS)
+    rest = _position(w, box)
+    assert np.linalg.norm(rest - p0) < 1e-3
+    assert w.contact_normal_forces_n().get(box, 0.0) == 0.0
+    force = 0.0
+    for _ in range(30):  # 1 rad of base rotation; the box is 0.45 rad ahead
+        w.step_dynamic(PAN, SUBSTEPS)
+        force = max(force, w.contact_normal_forces_n().get(box, 0.0))
+    moved = _position(w, box) - rest
+    assert force > 0.0
+    assert np.linalg.norm(moved[:2]) > 0.05, moved  # pushed across the bench
+    assert _position(w, box)[2] > 0.0  # on the bench, not through it
+    assert w.q[0] > 0.9  # the light box did not stop the arm
 
 
-def test_static_box_in_the_same_place_does_not_move_and_stops_the_arm():
-    w, box, p0 = _world_with_box(0.0)
-    try:
-        w.configure_dynamics(CONTROL_DT_S / SUBSTEPS)
-        force = 0.0
-        for _ in range(30):
-            w.step_dynamic(PAN, SUBSTEPS)
-            force = max(force, w.contact_normal_forces_n().get(box, 0.0))
-            np.testing.assert_array_equal(_position(w, box), p0)
-        assert force > 10.0  # the torque-limited base motor presses against it
-        assert w.q[0] < 0.45  # blocked before it reached the box's bearing
-    finally:
-        w.close()
+def test_static_box_in_the_same_place_does_not_move_and_stops_the_arm(make_world):
+    w, box, p0 = _world_with_box(make_world(), 0.0)
+    w.configure_dynamics(CONTROL_DT_S / SUBSTEPS)
+    force = 0.0
+    for _ in range(30):
+        w.step_dynamic(PAN, SUBSTEPS)
+        force = max(force, w.contact_normal_forces_n().get(box, 0.0))
+        np.testing.assert_array_equal(_position(w, box), p0)
+    assert force > 10.0  # the torque-limited base motor presses against it
+    assert w.q[0] < 0.45  # blocked before it reached the box's bearing
 
 
-def test_kinematic_stepping_never_moves_a_loose_box():
+def test_kinematic_stepping_never_moves_a_loose_box(make_world):
     """The arm is driven straight through the loose box: penetration is reported, the box stays put."""
-    w, box, p0 = _world_with_box(0.2)
-    try:
-        deepest = np.inf
-        for _ in range(30):
-            w.step_kinematic(PAN, CONTROL_DT_S)
-            deepest = min(deepest, min(cp.distance_m for cp in w.link_clearances(0.3)))
-            np.testing.assert_array_equal(_position(w, box), p0)
-        assert deepest < -0.01  # the link went through it
-        assert w.contact_normal_forces_n() == {}  # no physics step, no contact forces
-    finally:
-        w.close()
+    w, box, p0 = _world_with_box(make_world(), 0.2)
+    deepest = np.inf
+    for _ in range(30):
+        w.step_kinematic(PAN, CONTROL_DT_S)
+        deepest = min(deepest, min(cp.distance_m for cp in w.link_clearances(0.3)))
+        np.testing.assert_array_equal(_position(w, box), p0)
+    assert deepest < -0.01  # the link went through it
+    assert w.contact_normal_forces_n() == {}  # no physics step, no contact forces
 
 
 # -- through the env ---------------------------------------------------------------------------
@@ -111,9 +101,8 @@ def _scenario(tmp_path, obstacles: list[dict], name: str = "loose") -> str:
     return str(path)
 
 
-def _env(path: str, sim_mode: str):
-    return gym.make(
-        "avnsi_gym/NullSpaceReach-v0",
+def _env(make_env, path: str, sim_mode: str):
+    return make_env(
         scenario=path,
         sim_mode=sim_mode,
         controller_overrides={"K_p": [0.0, 0.0]},  # only the null-space term moves the arm
@@ -125,57 +114,51 @@ def _env(path: str, sim_mode: str):
     "sim_mode, mass_kg",
     [("dynamic", 0.2), ("dynamic", 0.0), ("kinematic", 0.2), ("kinematic", 0.0)],
 )
-def test_env_wrist_swing_pushes_only_a_loose_crate_in_dynamic_mode(tmp_path, sim_mode, mass_kg):
+def test_env_wrist_swing_pushes_only_a_loose_crate_in_dynamic_mode(make_env, tmp_path, sim_mode, mass_kg):
     path = _scenario(tmp_path, [{**CRATE, "mass_kg": mass_kg}])
-    env = _env(path, sim_mode)
-    try:
-        _, info = env.reset(seed=0)
-        u = env.unwrapped
-        body = u.obstacles[0].body_id
-        assert u.world.client.getDynamicsInfo(body, -1)[0] == pytest.approx(mass_kg)
-        assert info["min_clearance_m"] > u.safety_config.safety_margin_m
-        p0 = _position(u.world, body)
-        a = np.array([0.0, 0.0, 0.0, 0.0, -1.0, 0.0])  # intent on wrist 2
-        force, deepest = 0.0, np.inf
-        for _ in range(60):
-            _, _, _, _, info = env.step(a)
-            force = max(force, u.world.contact_normal_forces_n().get(body, 0.0))
-            deepest = min(deepest, info["min_clearance_m"])
-        moved = _position(u.world, body) - p0
-        if sim_mode == "dynamic" and mass_kg > 0:
-            assert np.linalg.norm(moved[:2]) > 0.01, moved
-            assert force > 0.0
-        elif sim_mode == "dynamic":
-            assert np.array_equal(moved, np.zeros(3))
-            assert force > 10.0
-        else:  # kinematic: the wrist passes through either crate, nothing moves it
-            assert np.array_equal(moved, np.zeros(3))
-            assert deepest < -0.01
-            assert force == 0.0
-    finally:
-        env.close()
+    env = _env(make_env, path, sim_mode)
+    _, info = env.reset(seed=0)
+    u = env.unwrapped
+    body = u.obstacles[0].body_id
+    assert u.world.client.getDynamicsInfo(body, -1)[0] == pytest.approx(mass_kg)
+    assert info["min_clearance_m"] > u.safety_config.safety_margin_m
+    p0 = _position(u.world, body)
+    a = np.array([0.0, 0.0, 0.0, 0.0, -1.0, 0.0])  # intent on wrist 2
+    force, deepest = 0.0, np.inf
+    for _ in range(60):
+        _, _, _, _, info = env.step(a)
+        force = max(force, u.world.contact_normal_forces_n().get(body, 0.0))
+        deepest = min(deepest, info["min_clearance_m"])
+    moved = _position(u.world, body) - p0
+    if sim_mode == "dynamic" and mass_kg > 0:
+        assert np.linalg.norm(moved[:2]) > 0.01, moved
+        assert force > 0.0
+    elif sim_mode == "dynamic":
+        assert np.array_equal(moved, np.zeros(3))
+        assert force > 10.0
+    else:  # kinematic: the wrist passes through either crate, nothing moves it
+        assert np.array_equal(moved, np.zeros(3))
+        assert deepest < -0.01
+        assert force == 0.0
 
 
 @pytest.mark.parametrize(
     "sim_mode, mass_kg, falls", [("dynamic", 0.2, True), ("dynamic", 0.0, False), ("kinematic", 0.2, False)]
 )
-def test_env_gravity_acts_on_loose_obstacles_only_in_dynamic_mode(tmp_path, sim_mode, mass_kg, falls):
+def test_env_gravity_acts_on_loose_obstacles_only_in_dynamic_mode(make_env, tmp_path, sim_mode, mass_kg, falls):
     """A crate released 2 cm above the bench, far from the arm."""
     hover = {**CRATE, "position_m": [-0.9, 0.5, 0.12], "mass_kg": mass_kg}
-    env = _env(_scenario(tmp_path, [hover]), sim_mode)
-    try:
-        env.reset(seed=0)
-        u = env.unwrapped
-        body = u.obstacles[0].body_id
-        for _ in range(15):
-            env.step(np.zeros(6))
-        z = _position(u.world, body)[2]
-        if falls:
-            assert z == pytest.approx(0.1, abs=2e-3)  # standing on the bench top (z = 0)
-        else:
-            assert z == 0.12
-    finally:
-        env.close()
+    env = _env(make_env, _scenario(tmp_path, [hover]), sim_mode)
+    env.reset(seed=0)
+    u = env.unwrapped
+    body = u.obstacles[0].body_id
+    for _ in range(15):
+        env.step(np.zeros(6))
+    z = _position(u.world, body)[2]
+    if falls:
+        assert z == pytest.approx(0.1, abs=2e-3)  # standing on the bench top (z = 0)
+    else:
+        assert z == 0.12
 
 
 def test_scenario_with_a_moving_loose_obstacle_is_rejected_naming_the_file(tmp_path):

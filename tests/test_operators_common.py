@@ -3,7 +3,6 @@
 import io
 import os
 
-import gymnasium as gym
 import numpy as np
 import pybullet
 import pytest
@@ -43,33 +42,29 @@ def _fake_sliders(monkeypatch, world, values):
         ("gui_sliders", {}),
     ],
 )
-def test_actions_are_finite_float32_in_bounds(name, kwargs, monkeypatch):
-    env = gym.make("avnsi_gym/NullSpaceReach-v0")
-    try:
-        kwargs = dict(kwargs)
-        r = None
-        if name == "keyboard":
-            r, w = os.pipe()
-            os.write(w, kwargs.pop("keys"))
-            os.close(w)
-            kwargs.update(input_fd=r, output=io.StringIO())
-        if name == "gui_sliders":
-            _fake_sliders(monkeypatch, env.unwrapped.world, [0.1, -0.2, 0.3, -0.4, 0.5, 9.0])  # the last beyond d_max
-        op = make_operator(name, env, **kwargs)
-        assert isinstance(op, Operator)
-        obs, info = env.reset(seed=0)
-        op.reset(seed=0)
-        peak = 0.0
-        for _ in range(240):  # 8 s: the paper's input starts at 6 s
-            a = op.act(obs, info)
-            assert isinstance(a, np.ndarray) and a.dtype == np.float32 and a.shape == (6,)
-            assert np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0)
-            peak = max(peak, float(np.max(np.abs(a))))
-            obs, _, _, _, info = env.step(a)
-        assert peak > 0.05  # each case does produce an intent
-        if hasattr(op, "close"):
-            op.close()
-        if r is not None:
-            os.close(r)
-    finally:
-        env.close()
+def test_actions_are_finite_float32_in_bounds(env, name, kwargs, monkeypatch):
+    kwargs = dict(kwargs)
+    r = None
+    if name == "keyboard":
+        r, w = os.pipe()
+        os.write(w, kwargs.pop("keys"))
+        os.close(w)
+        kwargs.update(input_fd=r, output=io.StringIO())
+    if name == "gui_sliders":
+        _fake_sliders(monkeypatch, env.unwrapped.world, [0.1, -0.2, 0.3, -0.4, 0.5, 9.0])  # the last beyond d_max
+    op = make_operator(name, env, **kwargs)
+    assert isinstance(op, Operator)
+    obs, info = env.reset(seed=0)
+    op.reset(seed=0)
+    peak = 0.0
+    for _ in range(240):  # 8 s: the paper's input starts at 6 s
+        a = op.act(obs, info)
+        assert isinstance(a, np.ndarray) and a.dtype == np.float32 and a.shape == (6,)
+        assert np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0)
+        peak = max(peak, float(np.max(np.abs(a))))
+        obs, _, _, _, info = env.step(a)
+    assert peak > 0.05  # each case does produce an intent
+    if hasattr(op, "close"):
+        op.close()
+    if r is not None:
+        os.close(r)

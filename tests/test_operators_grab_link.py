@@ -1,6 +1,5 @@
 """``grab_link``: the Cartesian pull on one link of the arm, mapped to d through the link's Jacobian."""
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -10,13 +9,6 @@ from avnsi_gym.robot.ur5 import fk_dh_frames
 
 CONVERGE_STEPS = 180  # 6 s at 30 Hz with d = 0: |e| is far below 1 px by then
 GRAB_STEPS = 30  # 1 s
-
-
-@pytest.fixture
-def env():
-    e = gym.make("avnsi_gym/NullSpaceReach-v0")
-    yield e
-    e.close()
 
 
 def _converge(env, seed=0):

@@ -2,7 +2,6 @@
 
 import math
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -24,13 +23,6 @@ class StepOperator:
 
     def act(self, obs, info):
         return np.full(6, self.level if info["t_s"] >= self.t_step_s else 0.0, dtype=np.float32)
-
-
-@pytest.fixture
-def env():
-    e = gym.make("avnsi_gym/NullSpaceReach-v0")
-    yield e
-    e.close()
 
 
 def _streams(env, op, inner, n):

@@ -6,7 +6,6 @@ import select
 import termios
 import time
 
-import gymnasium as gym
 import numpy as np
 import pybullet
 import pytest
@@ -15,13 +14,6 @@ from avnsi_gym.operators import make_operator
 from avnsi_gym.operators.keyboard import KeyboardOperator
 
 JOINT = 3  # wrist 1 (key "4"): N_jj ~ 0.9 after convergence, so d on it is mostly kept by the projector
-
-
-@pytest.fixture
-def env():
-    e = gym.make("avnsi_gym/NullSpaceReach-v0")
-    yield e
-    e.close()
 
 
 @pytest.fixture

@@ -37,13 +37,6 @@ def trained(tmp_path_factory):
     return {"model": model, "path": out / "ppo.zip", "vecnormalize": out / "vecnormalize.pkl", "dir": out}
 
 
-@pytest.fixture
-def env():
-    e = gym.make(ENV_ID)
-    yield e
-    e.close()
-
-
 def test_policy_acts_like_the_saved_model(trained, env):
     op = make_operator("policy", env, path=str(trained["path"]))
     obs, info = env.reset(seed=0)
@@ -102,17 +95,14 @@ def test_shipped_agent_acts_on_the_base_it_was_trained_with(env):
     assert op.base.config == make_operator(residual["base"], env, **kwargs).config
 
 
-def test_residual_base_config_reaches_the_base_and_bad_names_fail(env):
+def test_residual_base_config_reaches_the_base_and_bad_names_fail(make_env):
     from avnsi_gym.operators.policy import ResidualWrapper
 
-    flat = FlattenObservation(gym.make(ENV_ID))
-    try:
-        assert ResidualWrapper(flat, base_config="repulsive_static").base.config.anticipation_s == 0.0
-        assert ResidualWrapper(flat).base.config.anticipation_s > 0.0
-        with pytest.raises(ValueError, match="no_such_config"):
-            ResidualWrapper(flat, base_config="no_such_config")
-    finally:
-        flat.close()
+    flat = FlattenObservation(make_env(ENV_ID))
+    assert ResidualWrapper(flat, base_config="repulsive_static").base.config.anticipation_s == 0.0
+    assert ResidualWrapper(flat).base.config.anticipation_s > 0.0
+    with pytest.raises(ValueError, match="no_such_config"):
+        ResidualWrapper(flat, base_config="no_such_config")
 
 
 def test_missing_file_names_the_path(env, tmp_path):

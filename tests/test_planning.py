@@ -1,6 +1,5 @@
 """The null-space planner (avnsi_gym/operators/planning.py), the arm's capsule model and the ``planner`` operator."""
 
-import gymnasium as gym
 import numpy as np
 import pybullet
 import pytest
@@ -19,7 +18,6 @@ from avnsi_gym.operators.planning import (
 )
 from avnsi_gym.robot import ur5
 from avnsi_gym.robot.capsules import CAPSULE_RADIUS_M, arm_capsules
-from avnsi_gym.sim import BulletWorld
 
 Q_START = np.array([0.0, -1.2, 1.5, -1.9, -np.pi / 2, 0.0])
 
@@ -58,29 +56,26 @@ def test_segment_distance_parallel_and_degenerate():
     assert segment_distance(p, p, p + [0, 3, 0], p + [0, 3, 0]) == pytest.approx(3.0)  # two points
 
 
-def test_arm_capsules_bound_the_pybullet_geometry(rng):
+def test_arm_capsules_bound_the_pybullet_geometry(make_world, rng):
     """The capsule model's clearance to a sphere is never above PyBullet's, and below it by < a housing radius."""
-    world = BulletWorld()
-    try:
-        radius = 0.05
-        body = world.add_obstacle("sphere", [1.0, 1.0, 1.0], radius_m=radius)
-        gaps = []
-        for _ in range(40):
-            q = rng.uniform(-np.pi, np.pi, 6)
-            world.set_q(q)
-            segs = arm_capsules(q)
-            # a sphere near a random point of the arm
-            k = rng.integers(12)
-            c = segs[0, k, 0] + rng.uniform() * (segs[0, k, 1] - segs[0, k, 0]) + rng.normal(scale=0.12, size=3)
-            world.move_obstacle(body, c)
-            pb = min(cp.distance_m for cp in world.link_clearances(0.5))
-            model = float(capsule_clearance_m(segs, c[None], c[None], radius)[0, 0])
-            if pb < 0.5:
-                assert model <= pb + 1e-4
-                gaps.append(pb - model)
-        assert gaps and max(gaps) < 0.065
-    finally:
-        world.close()
+    world = make_world()
+    radius = 0.05
+    body = world.add_obstacle("sphere", [1.0, 1.0, 1.0], radius_m=radius)
+    gaps = []
+    for _ in range(40):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        world.set_q(q)
+        segs = arm_capsules(q)
+        # a sphere near a random point of the arm
+        k = rng.integers(12)
+        c = segs[0, k, 0] + rng.uniform() * (segs[0, k, 1] - segs[0, k, 0]) + rng.normal(scale=0.12, size=3)
+        world.move_obstacle(body, c)
+        pb = min(cp.distance_m for cp in world.link_clearances(0.5))
+        model = float(capsule_clearance_m(segs, c[None], c[None], radius)[0, 0])
+        if pb < 0.5:
+            assert model <= pb + 1e-4
+            gaps.append(pb - model)
+    assert gaps and max(gaps) < 0.065
 
 
 def test_self_motion_samples_keep_r(rng):
@@ -158,61 +153,50 @@ def test_plan_rejects_bad_input():
         plan_null_space_path(Q_START, r, 0.0, [tr, short], 0.1, v_max_rad_s=0.5)
 
 
-def test_planner_config_errors_name_the_key():
-    env = gym.make("avnsi_gym/NullSpaceReach-v0")
-    try:
-        with pytest.raises(ConfigError, match="step_s"):
-            make_operator("planner", env, overrides={"step_s": 0.25, "sample_s": 0.1})
-        with pytest.raises(ConfigError, match="margins_m"):
-            make_operator("planner", env, overrides={"margins_m": []})
-    finally:
-        env.close()
+def test_planner_config_errors_name_the_key(env):
+    with pytest.raises(ConfigError, match="step_s"):
+        make_operator("planner", env, overrides={"step_s": 0.25, "sample_s": 0.1})
+    with pytest.raises(ConfigError, match="margins_m"):
+        make_operator("planner", env, overrides={"margins_m": []})
 
 
-def test_planner_is_the_field_without_moving_obstacles():
+def test_planner_is_the_field_without_moving_obstacles(make_env):
     """On the clutter scene (static obstacles only) the planner's actions are exactly repulsive's."""
-    envs = [gym.make("avnsi_gym/NullSpaceReach-v0", scenario="clutter") for _ in range(2)]
-    try:
-        ops = [make_operator("planner", envs[0]), make_operator("repulsive", envs[1])]
-        states = [e.reset(seed=3) for e in envs]
-        for op in ops:
-            op.reset(seed=3)
-        for _ in range(150):
-            acts = [op.act(*s) for op, s in zip(ops, states, strict=True)]
-            np.testing.assert_array_equal(acts[0], acts[1])
-            states = [e.step(a)[0::4] for e, a in zip(envs, acts, strict=True)]
-        assert ops[0].plans_made == 0
-    finally:
-        for e in envs:
-            e.close()
+    envs = [make_env(scenario="clutter") for _ in range(2)]
+    ops = [make_operator("planner", envs[0]), make_operator("repulsive", envs[1])]
+    states = [e.reset(seed=3) for e in envs]
+    for op in ops:
+        op.reset(seed=3)
+    for _ in range(150):
+        acts = [op.act(*s) for op, s in zip(ops, states, strict=True)]
+        np.testing.assert_array_equal(acts[0], acts[1])
+        states = [e.step(a)[0::4] for e, a in zip(envs, acts, strict=True)]
+    assert ops[0].plans_made == 0
 
 
-def _moving_human_heldout_env():
+def _moving_human_heldout_env(make_env):
     units, _ = resolve_scenarios([SPLIT_PREFIX + "heldout"], DEFAULT_ENV_ID)
     unit = next(u for u in units if u.label == "moving_human")
-    env = gym.make(unit.env_id, scenario=unit.source, scenario_split=unit.scenario_split, sim_mode="kinematic")
+    env = make_env(unit.env_id, scenario=unit.source, scenario_split=unit.scenario_split, sim_mode="kinematic")
     return env, episode_seed(0, unit.label, 4)
 
 
-def test_planner_avoids_a_sweep_the_potential_field_does_not():
+def test_planner_avoids_a_sweep_the_potential_field_does_not(make_env):
     """Held-out moving_human episode 4 of `avnsi-gym evaluate --seed 0`: repulsive collides, the planner clears it,
     plans once (when the forearm starts moving), and leaves the image task alone."""
     results = {}
     for name in ("repulsive", "planner"):
-        env, seed = _moving_human_heldout_env()
-        try:
-            op = make_operator(name, env)
-            obs, info = env.reset(seed=seed)
-            op.reset(seed=seed)
-            errors = []
-            while True:
-                obs, _, terminated, truncated, info = env.step(op.act(obs, info))
-                errors.append(info["task_error_px"])
-                if terminated or truncated:
-                    break
-            results[name] = (env.unwrapped.episode_safety(), np.array(errors), op)
-        finally:
-            env.close()
+        env, seed = _moving_human_heldout_env(make_env)
+        op = make_operator(name, env)
+        obs, info = env.reset(seed=seed)
+        op.reset(seed=seed)
+        errors = []
+        while True:
+            obs, _, terminated, truncated, info = env.step(op.act(obs, info))
+            errors.append(info["task_error_px"])
+            if terminated or truncated:
+                break
+        results[name] = (env.unwrapped.episode_safety(), np.array(errors), op)
     assert results["repulsive"][0]["collided"]
     safety, errors, op = results["planner"]
     assert not safety["collided"] and safety["min_clearance_m"] > 0.05

@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 import warnings
 
-import gymnasium as gym
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -150,14 +149,6 @@ def check_one_action(env, action) -> None:
         env.reset(seed=int(base.t_s * 1000) % 1000)
 
 
-@pytest.fixture(scope="module")
-def env():
-    e = gym.make(ENV_ID)
-    e.reset(seed=0)
-    yield e
-    e.close()
-
-
 # -- strategies ---------------------------------------------------------------------------------
 FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
 REALISH = st.one_of(FLOATS, st.integers(-(10**30), 10**30), st.booleans())
@@ -210,8 +201,8 @@ any_action = st.one_of(arrays_of_six, arrays_any_shape, sequences, odd_objects, 
 
 @settings(max_examples=300, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
 @given(action=any_action)
-def test_arbitrary_action_is_a_finite_step_or_a_clear_value_error(env, action):
-    check_one_action(env, action)
+def test_arbitrary_action_is_a_finite_step_or_a_clear_value_error(shared_env, action):
+    check_one_action(shared_env, action)
 
 
 @pytest.mark.parametrize(
@@ -265,62 +256,53 @@ def test_arbitrary_action_is_a_finite_step_or_a_clear_value_error(env, action):
         "object",
     ],
 )
-def test_listed_action_inputs(env, action, defects):
+def test_listed_action_inputs(shared_env, action, defects):
     assert classify(action)[0] == defects  # the oracle agrees with the table
-    check_one_action(env, action)
+    check_one_action(shared_env, action)
 
 
-def test_env_still_works_after_many_rejections(env):
+def test_env_still_works_after_many_rejections(shared_env):
     for bad in (None, "x", np.full(6, np.nan), np.zeros(5), [0, 0, 0, 0, 0, "y"]):
         with pytest.raises(ValueError):
-            env.step(bad)
-    env.reset(seed=7)
+            shared_env.step(bad)
+    shared_env.reset(seed=7)
     for _ in range(30):
-        assert_step_finite(env.step(np.zeros(6)))
+        assert_step_finite(shared_env.step(np.zeros(6)))
 
 
-def test_step_before_reset_is_an_error_not_a_crash():
-    e = NullSpaceEnv()
-    try:
-        with pytest.raises(RuntimeError, match="reset"):
-            e.step(np.zeros(6))
-    finally:
-        e.close()
+def test_step_before_reset_is_an_error_not_a_crash(closing):
+    e = closing(NullSpaceEnv())
+    with pytest.raises(RuntimeError, match="reset"):
+        e.step(np.zeros(6))
 
 
 @pytest.mark.parametrize("scenario", scenario_names())
-def test_every_operator_on_every_scenario_stays_finite(scenario):
+def test_every_operator_on_every_scenario_stays_finite(make_env, scenario):
     """Short episodes (the long ones are the soak): each operator, then random and extreme actions."""
-    env = gym.make(ENV_ID, scenario=scenario)
+    env = make_env(ENV_ID, scenario=scenario)
     rng = np.random.default_rng(abs(hash(scenario)) % 2**32)
-    try:
-        for k, name in enumerate(OPERATORS + ("random",)):
-            obs, info = env.reset(seed=k)
-            assert_step_finite((obs, 0.0, False, False, info))
-            op = make_operator(name, env) if name != "random" else None
-            if op is not None:
-                op.reset(k)
-            for _ in range(45):
-                if op is None:
-                    a = rng.choice([-1.0, 1.0], 6) * rng.uniform(0.0, 3.0, 6)  # beyond the box: clipped
-                else:
-                    a = op.act(obs, info)
-                result = env.step(a)
-                assert_step_finite(result)
-                obs, info = result[0], result[4]
-            assert not non_finite_paths(env.unwrapped.episode_safety(), "episode_safety")
-    finally:
-        env.close()
-
-
-def test_truncated_step_carries_a_finite_episode_summary():
-    env = gym.make("avnsi_gym/NullSpaceReach-v0", scenario="paper_task1_coworker", max_episode_steps=40)
-    try:
-        env.reset(seed=2)
-        rng = np.random.default_rng(2)
-        for _ in range(40):
-            result = env.step(rng.uniform(-1, 1, 6))
+    for k, name in enumerate(OPERATORS + ("random",)):
+        obs, info = env.reset(seed=k)
+        assert_step_finite((obs, 0.0, False, False, info))
+        op = make_operator(name, env) if name != "random" else None
+        if op is not None:
+            op.reset(k)
+        for _ in range(45):
+            if op is None:
+                a = rng.choice([-1.0, 1.0], 6) * rng.uniform(0.0, 3.0, 6)  # beyond the box: clipped
+            else:
+                a = op.act(obs, info)
+            result = env.step(a)
             assert_step_finite(result)
-        assert result[3] and "episode_safety" in result[4]
-    finally:
-        env.close()
+            obs, info = result[0], result[4]
+        assert not non_finite_paths(env.unwrapped.episode_safety(), "episode_safety")
+
+
+def test_truncated_step_carries_a_finite_episode_summary(make_env):
+    env = make_env(scenario="paper_task1_coworker", max_episode_steps=40)
+    env.reset(seed=2)
+    rng = np.random.default_rng(2)
+    for _ in range(40):
+        result = env.step(rng.uniform(-1, 1, 6))
+        assert_step_finite(result)
+    assert result[3] and "episode_safety" in result[4]

@@ -10,7 +10,6 @@ import re
 import typing
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
@@ -268,17 +267,15 @@ def test_non_mapping_controller_overrides_are_a_config_error(overrides):
         NullSpaceEnv(controller_overrides=overrides).close()
 
 
+#: a preset that is not shipped and a file that does not exist: the keywords that take them
+MISSING_SOURCES = {
+    "no_such_preset": ("controller", "camera", "env_config", "safety", "scenario"),
+    "/no/such/file.yaml": ("controller", "scenario"),
+}
+
+
 @pytest.mark.parametrize(
-    "kwargs, key",
-    [
-        ({"controller": "no_such_preset"}, "no_such_preset"),
-        ({"camera": "no_such_preset"}, "no_such_preset"),
-        ({"env_config": "no_such_preset"}, "no_such_preset"),
-        ({"safety": "no_such_preset"}, "no_such_preset"),
-        ({"scenario": "no_such_preset"}, "no_such_preset"),
-        ({"controller": "/no/such/file.yaml"}, "/no/such/file.yaml"),
-        ({"scenario": "/no/such/file.yaml"}, "/no/such/file.yaml"),
-    ],
+    "kwargs, key", [({keyword: source}, source) for source, keywords in MISSING_SOURCES.items() for keyword in keywords]
 )
 def test_unknown_preset_or_missing_file_is_a_config_error(kwargs, key):
     with pytest.raises(ConfigError) as info:
@@ -417,16 +414,13 @@ SCENARIO_CASES = {
 
 
 @pytest.mark.parametrize("name", sorted(SCENARIO_CASES))
-def test_bad_scenario_file_is_a_config_error_naming_file_and_key(tmp_path, name):
+def test_bad_scenario_file_is_a_config_error_naming_file_and_key(closing, tmp_path, name):
     text, key, words = SCENARIO_CASES[name]
     path = tmp_path / f"{name}.yaml"
     path.write_text(text)
     with pytest.raises(ConfigError) as info:
-        env = NullSpaceEnv(scenario=str(path))
-        try:
-            env.reset(seed=0)  # a config error must not wait until reset, but it must not pass reset either
-        finally:
-            env.close()
+        env = closing(NullSpaceEnv(scenario=str(path)))
+        env.reset(seed=0)  # a config error must not wait until reset, but it must not pass reset either
     msg = str(info.value)
     assert str(path) in msg and key in msg, msg
     for w in words:
@@ -434,12 +428,6 @@ def test_bad_scenario_file_is_a_config_error_naming_file_and_key(tmp_path, name)
 
 
 # -- operator configs -------------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def env():
-    e = gym.make(ENV_ID)
-    e.reset(seed=0)
-    yield e
-    e.close()
 
 
 @pytest.mark.parametrize(
@@ -455,38 +443,38 @@ def env():
         ("human_paper", {"overrides": {"tremor_std": None}}, "tremor_std", ["number"]),
     ],
 )
-def test_bad_operator_config_is_a_config_error(env, name, kwargs, key, words):
+def test_bad_operator_config_is_a_config_error(shared_env, name, kwargs, key, words):
     with pytest.raises(ConfigError) as info:
-        make_operator(name, env, **kwargs)
+        make_operator(name, shared_env, **kwargs)
     msg = str(info.value)
     assert key in msg, msg
     for w in words:
         assert w in msg, f"{w!r} missing from: {msg}"
 
 
-def test_bad_operator_yaml_file_names_the_file(env, tmp_path):
+def test_bad_operator_yaml_file_names_the_file(shared_env, tmp_path):
     path = tmp_path / "repulsive.yaml"
     path.write_text("influence_m: 0.2\npush_speed_m_s: 99\n")
     with pytest.raises(ConfigError) as info:
-        make_operator("repulsive", env, config=str(path))
+        make_operator("repulsive", shared_env, config=str(path))
     msg = str(info.value)
     assert str(path) in msg and "push_speed_m_s" in msg and "10.0" in msg
 
 
 @pytest.mark.parametrize("as_type", [str, Path], ids=["str", "Path"])
-def test_paper_operator_reads_its_profile_file_from_a_path(env, tmp_path, as_type):
+def test_paper_operator_reads_its_profile_file_from_a_path(shared_env, tmp_path, as_type):
     """``config`` is documented as a path; a str path must work like a Path."""
     path = tmp_path / "paper.yaml"
     path.write_text(preset_path("operators", "paper").read_text())
-    op = make_operator("paper", env, config=as_type(path))
+    op = make_operator("paper", shared_env, config=as_type(path))
     assert op.segments
 
 
-def test_paper_operator_bad_profile_file_names_the_file_and_key(env, tmp_path):
+def test_paper_operator_bad_profile_file_names_the_file_and_key(shared_env, tmp_path):
     path = tmp_path / "paper.yaml"
     path.write_text("task1:\n  - {start_s: 6.0, end_s: 13.0, ramp_s: 1.0, d_rad_s: [0, 0.3, -0.3, 0, 0]}\n")
     with pytest.raises(ConfigError) as info:
-        make_operator("paper", env, config=path)
+        make_operator("paper", shared_env, config=path)
     msg = str(info.value)
     assert str(path) in msg and "d_rad_s" in msg, msg
 
@@ -505,23 +493,17 @@ def test_paper_operator_bad_profile_file_names_the_file_and_key(env, tmp_path):
     ],
     ids=["above-limit", "below-limit", "str", "complex", "five", "nan", "None"],
 )
-def test_bad_start_pose_option_is_a_value_error_naming_the_option(options):
-    env = NullSpaceEnv()
-    try:
-        with pytest.raises(ValueError, match="q_start_rad"):
-            env.reset(seed=0, options=options)
-    finally:
-        env.close()
+def test_bad_start_pose_option_is_a_value_error_naming_the_option(closing, options):
+    env = closing(NullSpaceEnv())
+    with pytest.raises(ValueError, match="q_start_rad"):
+        env.reset(seed=0, options=options)
 
 
 @pytest.mark.parametrize("options", ["q_start_rad", [1, 2], 5], ids=["str", "list", "int"])
-def test_non_mapping_reset_options_are_a_value_error(options):
-    env = NullSpaceEnv()
-    try:
-        with pytest.raises(ValueError, match="options"):
-            env.reset(seed=0, options=options)
-    finally:
-        env.close()
+def test_non_mapping_reset_options_are_a_value_error(closing, options):
+    env = closing(NullSpaceEnv())
+    with pytest.raises(ValueError, match="options"):
+        env.reset(seed=0, options=options)
 
 
 @pytest.mark.parametrize(

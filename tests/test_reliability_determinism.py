@@ -11,7 +11,6 @@ import random
 import subprocess
 import sys
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -58,39 +57,27 @@ def digest(a: np.ndarray) -> str:
 
 
 @pytest.mark.parametrize("env_id, scenario, op, seed", CASES, ids=[c[1] for c in CASES])
-def test_kinematic_same_seed_bitwise_identical_in_process(env_id, scenario, op, seed):
-    a_env, b_env = gym.make(env_id, scenario=scenario), gym.make(env_id, scenario=scenario)
-    try:
-        a = trajectory(a_env, op, seed)
-        trajectory(b_env, "repulsive", seed + 1, ticks=50)  # b has run another episode first
-        b = trajectory(b_env, op, seed)
-        assert digest(a) == digest(b), f"first difference at tick {np.argmax(np.any(a != b, axis=1))}"
-    finally:
-        a_env.close()
-        b_env.close()
+def test_kinematic_same_seed_bitwise_identical_in_process(make_env, env_id, scenario, op, seed):
+    a_env, b_env = make_env(env_id, scenario=scenario), make_env(env_id, scenario=scenario)
+    a = trajectory(a_env, op, seed)
+    trajectory(b_env, "repulsive", seed + 1, ticks=50)  # b has run another episode first
+    b = trajectory(b_env, op, seed)
+    assert digest(a) == digest(b), f"first difference at tick {np.argmax(np.any(a != b, axis=1))}"
 
 
-def test_kinematic_interleaved_envs_and_global_rngs_do_not_matter():
+def test_kinematic_interleaved_envs_and_global_rngs_do_not_matter(make_env):
     env_id, scenario, op, seed = CASES[0]
-    ref_env = gym.make(env_id, scenario=scenario)
-    try:
-        ref = trajectory(ref_env, op, seed)
-    finally:
-        ref_env.close()
-    a_env, b_env = gym.make(env_id, scenario=scenario), gym.make(env_id, scenario="clutter")
-    try:
-        b_obs, _ = b_env.reset(seed=99)
+    ref = trajectory(make_env(env_id, scenario=scenario), op, seed)
+    a_env, b_env = make_env(env_id, scenario=scenario), make_env(env_id, scenario="clutter")
+    b_obs, _ = b_env.reset(seed=99)
 
-        def disturb(k):  # another env steps in between, and someone plays with the global RNGs
-            b_env.step(np.full(6, np.sin(k)))
-            np.random.seed(k)
-            np.random.random(7)
-            random.random()
+    def disturb(k):  # another env steps in between, and someone plays with the global RNGs
+        b_env.step(np.full(6, np.sin(k)))
+        np.random.seed(k)
+        np.random.random(7)
+        random.random()
 
-        got = trajectory(a_env, op, seed, disturb=disturb)
-    finally:
-        a_env.close()
-        b_env.close()
+    got = trajectory(a_env, op, seed, disturb=disturb)
     assert digest(got) == digest(ref)
 
 
@@ -138,37 +125,26 @@ def other_processes(tmp_path_factory):
 
 
 @pytest.mark.parametrize("case", CASES[:2], ids=[c[1] for c in CASES[:2]])
-def test_kinematic_bitwise_identical_across_processes(case, other_processes):
-    env = gym.make(case[0], scenario=case[1])
-    try:
-        here = digest(trajectory(env, case[2], case[3]))
-    finally:
-        env.close()
+def test_kinematic_bitwise_identical_across_processes(make_env, case, other_processes):
+    here = digest(trajectory(make_env(case[0], scenario=case[1]), case[2], case[3]))
     key = f"{case[1]}/kinematic"
     assert digest(other_processes[0][key]) == digest(other_processes[1][key]) == here
 
 
 @pytest.mark.parametrize("case", CASES[:2], ids=[c[1] for c in CASES[:2]])
-def test_dynamic_identical_within_1e_9(case, other_processes):
+def test_dynamic_identical_within_1e_9(make_env, case, other_processes):
     env_id, scenario, op, seed = case
-    a_env = gym.make(env_id, scenario=scenario, sim_mode="dynamic")
-    b_env = gym.make(env_id, scenario=scenario, sim_mode="dynamic")
-    try:
-        a = trajectory(a_env, op, seed)
-        trajectory(b_env, "none", seed + 1, ticks=40)
-        b = trajectory(b_env, op, seed)
-    finally:
-        a_env.close()
-        b_env.close()
+    a_env = make_env(env_id, scenario=scenario, sim_mode="dynamic")
+    b_env = make_env(env_id, scenario=scenario, sim_mode="dynamic")
+    a = trajectory(a_env, op, seed)
+    trajectory(b_env, "none", seed + 1, ticks=40)
+    b = trajectory(b_env, op, seed)
     np.testing.assert_allclose(b, a, rtol=0, atol=1e-9)
     for other in other_processes:
         np.testing.assert_allclose(other[f"{scenario}/dynamic"], a, rtol=0, atol=1e-9)
 
 
-def test_different_seeds_differ():
+def test_different_seeds_differ(make_env):
     env_id, scenario, op, _ = CASES[1]
-    env = gym.make(env_id, scenario=scenario)
-    try:
-        assert digest(trajectory(env, op, 1, ticks=30)) != digest(trajectory(env, op, 2, ticks=30))
-    finally:
-        env.close()
+    env = make_env(env_id, scenario=scenario)
+    assert digest(trajectory(env, op, 1, ticks=30)) != digest(trajectory(env, op, 2, ticks=30))

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -26,22 +25,9 @@ from avnsi_gym.config import ConfigError
 from avnsi_gym.control import AdaptiveVisionController, ControllerConfig
 from avnsi_gym.robot.ur5 import JOINT_LIMIT_RAD, fk_dh, position_jacobian_dh
 from avnsi_gym.sensing.camera import CameraConfig, PinholeCamera, sample_initial_estimates
-from tests.helpers import Q_START, random_camera
+from tests.helpers import Q_START, finite_everywhere, random_camera
 
-ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 UPRIGHT = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
-
-
-def _finite_everywhere(value) -> bool:
-    if isinstance(value, dict):
-        return all(_finite_everywhere(v) for v in value.values())
-    if isinstance(value, (list, tuple)):
-        return all(_finite_everywhere(v) for v in value)
-    if isinstance(value, np.ndarray) and value.dtype.kind == "f":
-        return bool(np.all(np.isfinite(value)))
-    if isinstance(value, (float, np.floating)):
-        return math.isfinite(float(value))
-    return True
 
 
 class Checked:
@@ -68,8 +54,8 @@ class Checked:
         obs, reward, terminated, truncated, info = self.env.step(action)
         tick = len(self.infos)
         where = f"tick {tick}: frozen={info['adaptation_frozen']!r}"
-        assert _finite_everywhere(obs) and math.isfinite(reward) and _finite_everywhere(info), (
-            f"{where}: non-finite output {[k for k, v in info.items() if not _finite_everywhere(v)]}"
+        assert finite_everywhere(obs) and math.isfinite(reward) and finite_everywhere(info), (
+            f"{where}: non-finite output {[k for k, v in info.items() if not finite_everywhere(v)]}"
         )
         space = self.env.observation_space
         outside = [k for k, v in obs.items() if not space[k].contains(v)]
@@ -112,127 +98,105 @@ class Checked:
         return np.array([i["task_error_px"] for i in self.infos])
 
 
-def make(**kwargs):
-    return gym.make(ENV_ID, **kwargs)
-
-
 # -- unreachable target -------------------------------------------------------------------------
 FAR_TARGETS = [[1e5, -1e5], [-1e5, 1e5], [3000.0, 540.0], [720.0, -5000.0]]
 
 
 @pytest.mark.parametrize("target", FAR_TARGETS, ids=lambda t: f"{t[0]:g},{t[1]:g}")
 @pytest.mark.parametrize("seed", [0, 1])
-def test_unreachable_target_keeps_the_guards(target, seed):
-    env = make(env_config={"target_px": target})
-    try:
-        env.reset(seed=seed)
-        run = Checked(env)
-        infos = run.run(360)
-        assert any(i["saturated"] for i in infos), "an unreachable target must drive the command into saturation"
-        # the error cannot fall to zero: adaptation has stopped by the end, and says why
-        tail = infos[-60:]
-        assert all(i["adaptation_frozen"] for i in tail), {i["adaptation_frozen"] for i in tail}
-    finally:
-        env.close()
+def test_unreachable_target_keeps_the_guards(make_env, target, seed):
+    env = make_env(env_config={"target_px": target})
+    env.reset(seed=seed)
+    run = Checked(env)
+    infos = run.run(360)
+    assert any(i["saturated"] for i in infos), "an unreachable target must drive the command into saturation"
+    # the error cannot fall to zero: adaptation has stopped by the end, and says why
+    tail = infos[-60:]
+    assert all(i["adaptation_frozen"] for i in tail), {i["adaptation_frozen"] for i in tail}
 
 
 @pytest.mark.parametrize("target", FAR_TARGETS, ids=lambda t: f"{t[0]:g},{t[1]:g}")
 @pytest.mark.parametrize("seed", [0, 1])
-def test_unreachable_target_does_not_wind_up_the_estimates(target, seed):
+def test_unreachable_target_does_not_wind_up_the_estimates(make_env, target, seed):
     """The norm ball is the last resort, not the wind-up guard: with a target the image can never show, the
     estimates must not run off. Bound stated here: |theta_hat| stays within 2x its initial norm (a normal
     Task 1 episode stays within 1.5x; the ball allows 10x)."""
-    env = make(env_config={"target_px": target})
-    try:
-        env.reset(seed=seed)
-        run = Checked(env)
-        run.run(120)
-        assert run.max_ratio_z <= 2.0 and run.max_ratio_k <= 2.0, (
-            f"estimates wound up: |theta_z| reached {run.max_ratio_z:.2f}x, |theta_k| {run.max_ratio_k:.2f}x the "
-            f"initial norm (depth estimate up to {max(i['depth_hat_m'] for i in run.infos):.1f} m, true "
-            f"{run.infos[0]['depth_true_m']:.2f} m)"
-        )
-    finally:
-        env.close()
+    env = make_env(env_config={"target_px": target})
+    env.reset(seed=seed)
+    run = Checked(env)
+    run.run(120)
+    assert run.max_ratio_z <= 2.0 and run.max_ratio_k <= 2.0, (
+        f"estimates wound up: |theta_z| reached {run.max_ratio_z:.2f}x, |theta_k| {run.max_ratio_k:.2f}x the "
+        f"initial norm (depth estimate up to {max(i['depth_hat_m'] for i in run.infos):.1f} m, true "
+        f"{run.infos[0]['depth_true_m']:.2f} m)"
+    )
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_normal_episode_estimates_stay_well_inside_the_wind_up_bound(seed):
+def test_normal_episode_estimates_stay_well_inside_the_wind_up_bound(make_env, seed):
     """The reference for the bound above: the paper's Task 1 with its operator."""
     from avnsi_gym.operators import make_operator
 
-    env = make()
-    try:
-        obs, info = env.reset(seed=seed)
-        op = make_operator("paper", env)
-        run = Checked(env)
-        for _ in range(900):
-            info = run.step(op.act(obs, info))
-        assert run.max_ratio_z <= 1.5 and run.max_ratio_k <= 1.5
-        assert run.errors()[-30:].max() < 1.0
-    finally:
-        env.close()
+    env = make_env()
+    obs, info = env.reset(seed=seed)
+    op = make_operator("paper", env)
+    run = Checked(env)
+    for _ in range(900):
+        info = run.step(op.act(obs, info))
+    assert run.max_ratio_z <= 1.5 and run.max_ratio_k <= 1.5
+    assert run.errors()[-30:].max() < 1.0
 
 
 # -- singular start -------------------------------------------------------------------------------------
 @pytest.mark.parametrize("sim_mode", ["kinematic", "dynamic"])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_upright_singular_start(sim_mode, seed):
-    env = make(sim_mode=sim_mode)
-    try:
-        _, info0 = env.reset(seed=seed, options={"q_start_rad": UPRIGHT})
-        cfg = env.unwrapped.controller.config
-        assert info0["sigma_min_J"] < cfg.damping_sigma_threshold_m, info0["sigma_min_J"]
-        run = Checked(env)
-        infos = run.run(300, action=lambda k: np.full(6, 0.3) if k < 60 else np.zeros(6))
-        assert infos[0]["sigma_min_J"] < cfg.damping_sigma_threshold_m
-        assert "singular" in infos[0]["adaptation_frozen"], infos[0]["adaptation_frozen"]
-        assert run.errors()[-30:].max() < 5.0, "the damped inverse must get the arm out of the singularity"
-    finally:
-        env.close()
+def test_upright_singular_start(make_env, sim_mode, seed):
+    env = make_env(sim_mode=sim_mode)
+    _, info0 = env.reset(seed=seed, options={"q_start_rad": UPRIGHT})
+    cfg = env.unwrapped.controller.config
+    assert info0["sigma_min_J"] < cfg.damping_sigma_threshold_m, info0["sigma_min_J"]
+    run = Checked(env)
+    infos = run.run(300, action=lambda k: np.full(6, 0.3) if k < 60 else np.zeros(6))
+    assert infos[0]["sigma_min_J"] < cfg.damping_sigma_threshold_m
+    assert "singular" in infos[0]["adaptation_frozen"], infos[0]["adaptation_frozen"]
+    assert run.errors()[-30:].max() < 5.0, "the damped inverse must get the arm out of the singularity"
 
 
 # -- joint limit ------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("sim_mode", ["kinematic", "dynamic"])
 @pytest.mark.parametrize("joint", range(6))
-def test_joint_at_its_limit_pushed_further(sim_mode, joint):
+def test_joint_at_its_limit_pushed_further(make_env, sim_mode, joint):
     q0 = Q_START.copy()
     q0[joint] = 2 * np.pi - 1e-3
     push = np.zeros(6)
     push[joint] = 1.0
-    env = make(sim_mode=sim_mode)
-    try:
-        env.reset(seed=0, options={"q_start_rad": q0})
-        run = Checked(env)
-        infos = run.run(150, action=push)
-        tol = 1e-9 if sim_mode == "kinematic" else 5e-3  # PyBullet's limits are soft in dynamic mode
-        worst = max(np.max(np.abs(i["q"])) for i in infos)
-        assert worst <= JOINT_LIMIT_RAD + tol, f"a joint went {worst - JOINT_LIMIT_RAD:.2e} rad past its limit"
-        for i in infos:
-            if i["joint_limit_clipped"]:
-                assert i["adaptation_frozen"], "adaptation ran on a tick that clipped a joint"
-        if joint >= 3:  # the wrist pushes pass the null space: the limit is reached and reported
-            assert any(i["joint_limit_clipped"] for i in infos)
-    finally:
-        env.close()
+    env = make_env(sim_mode=sim_mode)
+    env.reset(seed=0, options={"q_start_rad": q0})
+    run = Checked(env)
+    infos = run.run(150, action=push)
+    tol = 1e-9 if sim_mode == "kinematic" else 5e-3  # PyBullet's limits are soft in dynamic mode
+    worst = max(np.max(np.abs(i["q"])) for i in infos)
+    assert worst <= JOINT_LIMIT_RAD + tol, f"a joint went {worst - JOINT_LIMIT_RAD:.2e} rad past its limit"
+    for i in infos:
+        if i["joint_limit_clipped"]:
+            assert i["adaptation_frozen"], "adaptation ran on a tick that clipped a joint"
+    if joint >= 3:  # the wrist pushes pass the null space: the limit is reached and reported
+        assert any(i["joint_limit_clipped"] for i in infos)
 
 
 # -- depth estimate hazards ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("factor", [0.05, -1.0, -0.05], ids=["5%", "wrong-sign", "wrong-sign-5%"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_bad_initial_depth_estimate_in_the_env(factor, seed):
-    env = make()
-    try:
-        env.reset(seed=seed)
-        base = env.unwrapped
-        c = base.controller
-        tz_reset, tk_reset = c.theta_z_hat.copy(), c.theta_k_hat.copy()
-        c.theta_z_hat = factor * base.theta_z_true
-        run = Checked(env, theta_z0=tz_reset, theta_k0=tk_reset)
-        run.run(450)
-        assert run.errors()[-30:].max() < 5.0, "the loop must recover from a bad depth estimate"
-    finally:
-        env.close()
+def test_bad_initial_depth_estimate_in_the_env(make_env, factor, seed):
+    env = make_env()
+    env.reset(seed=seed)
+    base = env.unwrapped
+    c = base.controller
+    tz_reset, tk_reset = c.theta_z_hat.copy(), c.theta_k_hat.copy()
+    c.theta_z_hat = factor * base.theta_z_true
+    run = Checked(env, theta_z0=tz_reset, theta_k0=tk_reset)
+    run.run(450)
+    assert run.errors()[-30:].max() < 5.0, "the loop must recover from a bad depth estimate"
 
 
 @pytest.mark.parametrize("factor", [0.05, -1.0, -0.05, 0.0], ids=["5%", "wrong-sign", "wrong-sign-5%", "zero"])
@@ -270,18 +234,15 @@ def test_bad_initial_depth_estimate_controller_alone(factor, seed):
         assert max(err[-30:]) < 5.0, max(err[-30:])
 
 
-def test_z_min_is_kept_for_a_larger_z_min():
-    env = make(controller_overrides={"z_min_m": 1.0})
-    try:
-        env.reset(seed=3)
-        c = env.unwrapped.controller
-        tz_reset = c.theta_z_hat.copy()
-        c.theta_z_hat = -c.theta_z_hat
-        run = Checked(env, theta_z0=tz_reset)
-        run.run(200)
-        assert min(i["depth_hat_m"] for i in run.infos) >= 1.0 - 1e-12
-    finally:
-        env.close()
+def test_z_min_is_kept_for_a_larger_z_min(make_env):
+    env = make_env(controller_overrides={"z_min_m": 1.0})
+    env.reset(seed=3)
+    c = env.unwrapped.controller
+    tz_reset = c.theta_z_hat.copy()
+    c.theta_z_hat = -c.theta_z_hat
+    run = Checked(env, theta_z0=tz_reset)
+    run.run(200)
+    assert min(i["depth_hat_m"] for i in run.infos) >= 1.0 - 1e-12
 
 
 # -- marker out of view --------------------------------------------------------------------------------------------
@@ -290,99 +251,84 @@ def _camera_like(env, R, position):
     return PinholeCamera(cam.K, R, -R @ position, cam.width_px, cam.height_px)
 
 
-def test_marker_behind_the_camera():
-    probe = make()
+def test_marker_behind_the_camera(make_env):
+    probe = make_env()
     probe.reset(seed=0)
     cam, r0 = probe.unwrapped.true_camera, probe.unwrapped.feature_position_m()
     R_away = np.diag([-1.0, 1.0, -1.0]) @ cam.R  # turned around: the marker is behind it
     away = _camera_like(probe, R_away, cam.position_m)
     probe.close()
     assert away.depth(r0) < 0
-    env = make(fixed_camera=away)
-    try:
-        _, info0 = env.reset(seed=0)
-        assert not info0["feature_visible"] and _finite_everywhere(info0)
-        run = Checked(env)
-        infos = run.run(90, action=np.full(6, 0.5))
-        assert not any(i["feature_visible"] for i in infos)
-        assert all(i["adaptation_frozen"] == "feature not measured" for i in infos)
-        # never measured: no task motion at all, only the operator's null-space motion
-        assert max(np.max(np.abs(i["u_T"])) for i in infos) == 0.0
-    finally:
-        env.close()
+    env = make_env(fixed_camera=away)
+    _, info0 = env.reset(seed=0)
+    assert not info0["feature_visible"] and finite_everywhere(info0)
+    run = Checked(env)
+    infos = run.run(90, action=np.full(6, 0.5))
+    assert not any(i["feature_visible"] for i in infos)
+    assert all(i["adaptation_frozen"] == "feature not measured" for i in infos)
+    # never measured: no task motion at all, only the operator's null-space motion
+    assert max(np.max(np.abs(i["u_T"])) for i in infos) == 0.0
 
 
-def test_marker_on_the_camera_plane_gives_finite_outputs():
+def test_marker_on_the_camera_plane_gives_finite_outputs(make_env):
     """The marker in the camera's principal plane (depth exactly 0) projects to +-inf: nothing inf may leak out."""
-    probe = make()
+    probe = make_env()
     probe.reset(seed=0)
     cam, r0 = probe.unwrapped.true_camera, probe.unwrapped.feature_position_m()
     side = np.cross(cam.R[2], [0.0, 0.0, 1.0])
     plane = _camera_like(probe, cam.R, r0 + 0.3 * side / np.linalg.norm(side))  # optical centre beside the marker
     probe.close()
     assert abs(plane.depth(r0)) < 1e-9
-    env = make(fixed_camera=plane)
-    try:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            _, info0 = env.reset(seed=0)
-            assert _finite_everywhere(info0), {k: v for k, v in info0.items() if not _finite_everywhere(v)}
-            assert not info0["feature_visible"]
-            run = Checked(env)
-            run.run(30, action=np.full(6, 0.5))
-    finally:
-        env.close()
+    env = make_env(fixed_camera=plane)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        _, info0 = env.reset(seed=0)
+        assert finite_everywhere(info0), {k: v for k, v in info0.items() if not finite_everywhere(v)}
+        assert not info0["feature_visible"]
+        run = Checked(env)
+        run.run(30, action=np.full(6, 0.5))
 
 
 @pytest.mark.parametrize("seed", [0, 3])
-def test_marker_leaving_the_image_freezes_the_estimates(seed):
-    env = make(env_config={"target_px": [1700.0, 540.0]})  # just right of the 1440 px image
-    try:
-        env.reset(seed=seed)
-        run = Checked(env)
-        infos = run.run(240)
-        hidden = [k for k, i in enumerate(infos) if not i["feature_visible"]]
-        assert hidden, "the marker should leave the image on its way to the target"
-        for k in hidden:
-            assert infos[k]["adaptation_frozen"] == "feature not measured"
-    finally:
-        env.close()
+def test_marker_leaving_the_image_freezes_the_estimates(make_env, seed):
+    env = make_env(env_config={"target_px": [1700.0, 540.0]})  # just right of the 1440 px image
+    env.reset(seed=seed)
+    run = Checked(env)
+    infos = run.run(240)
+    hidden = [k for k, i in enumerate(infos) if not i["feature_visible"]]
+    assert hidden, "the marker should leave the image on its way to the target"
+    for k in hidden:
+        assert infos[k]["adaptation_frozen"] == "feature not measured"
 
 
 # -- saturation and gains ------------------------------------------------------------------------------------
-def test_persistent_saturation_freezes_adaptation():
-    env = make(controller_overrides={"max_joint_speed_rad_s": 0.05, "windup_saturation_s": 1.0})
-    try:
-        env.reset(seed=0)
-        run = Checked(env)
-        infos = run.run(150)
-        n = int(round(1.0 * 30))
-        assert all(i["saturated"] for i in infos)
-        assert all(i["adaptation_frozen"] == "persistent saturation" for i in infos[n:]), {
-            i["adaptation_frozen"] for i in infos[n:]
-        }
-    finally:
-        env.close()
+def test_persistent_saturation_freezes_adaptation(make_env):
+    env = make_env(controller_overrides={"max_joint_speed_rad_s": 0.05, "windup_saturation_s": 1.0})
+    env.reset(seed=0)
+    run = Checked(env)
+    infos = run.run(150)
+    n = int(round(1.0 * 30))
+    assert all(i["saturated"] for i in infos)
+    assert all(i["adaptation_frozen"] == "persistent saturation" for i in infos[n:]), {
+        i["adaptation_frozen"] for i in infos[n:]
+    }
 
 
 @pytest.mark.parametrize("K", [25.0, 50.0, 100.0])
 @pytest.mark.parametrize("seed", [0, 5])
-def test_task_gain_the_config_accepts_does_not_chatter_at_the_speed_limit(K, seed):
+def test_task_gain_the_config_accepts_does_not_chatter_at_the_speed_limit(make_env, K, seed):
     """At 30 Hz the discrete loop q+ = q + dt u has gain K_p dt (times z_hat/z): from K_p ~ 25 some cameras end in
     a saturated limit cycle at full joint speed, ~30 px from the target, forever. A K_p the config accepts must
     converge; otherwise the config must reject it, naming K_p."""
     try:
-        env = make(controller_overrides={"K_p": [K, K]})
+        env = make_env(controller_overrides={"K_p": [K, K]})
     except ConfigError as exc:
         assert "K_p" in str(exc)
         return
-    try:
-        env.reset(seed=seed)
-        run = Checked(env)
-        infos = run.run(450)
-        tail = infos[-60:]
-        assert max(i["task_error_px"] for i in tail) < 5.0 and not any(i["saturated"] for i in tail), (
-            f"K_p = {K}: still {max(i['task_error_px'] for i in tail):.1f} px off after 15 s, saturated on "
-            f"{sum(i['saturated'] for i in tail)} of the last 60 ticks"
-        )
-    finally:
-        env.close()
+    env.reset(seed=seed)
+    run = Checked(env)
+    infos = run.run(450)
+    tail = infos[-60:]
+    assert max(i["task_error_px"] for i in tail) < 5.0 and not any(i["saturated"] for i in tail), (
+        f"K_p = {K}: still {max(i['task_error_px'] for i in tail):.1f} px off after 15 s, saturated on "
+        f"{sum(i['saturated'] for i in tail)} of the last 60 ticks"
+    )

@@ -23,6 +23,7 @@ import pytest
 
 import avnsi_gym  # noqa: F401
 from avnsi_gym.envs.null_space_env import NullSpaceEnv
+from tests.helpers import rss_mb
 
 ENV_ID = "avnsi_gym/NullSpaceReach-v0"
 MAX_CLIENTS = 1024  # generous: pybullet's client table is smaller
@@ -34,14 +35,6 @@ def open_fds() -> int:
 
 def connected_clients() -> list[int]:
     return [i for i in range(MAX_CLIENTS) if pybullet.isConnected(physicsClientId=i)]
-
-
-def rss_mb() -> float:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    raise RuntimeError("no VmRSS")
 
 
 def client_id(env) -> int:
@@ -76,8 +69,8 @@ def test_200_make_reset_close_cycles_leak_nothing():
     assert growth < 20.0, f"RSS grew {growth:.1f} MB over 200 cycles (bound 20 MB)"
 
 
-def test_close_twice_and_use_after_close():
-    env = gym.make(ENV_ID)
+def test_close_twice_and_use_after_close(make_env):
+    env = make_env(ENV_ID)
     env.reset(seed=0)
     cid = client_id(env)
     env.close()
@@ -88,21 +81,18 @@ def test_close_twice_and_use_after_close():
         env.step(np.zeros(6))
 
 
-def test_reset_never_recreates_the_client_nor_leaks_bodies():
-    env = gym.make(ENV_ID, scenario="clutter")
-    try:
-        env.reset(seed=0)
-        cid, robot = client_id(env), env.unwrapped.world.robot_id
-        client = env.unwrapped.world.client
-        bodies = []
-        for s in range(40):
-            env.reset(seed=s, options={"q_start_rad": [0.0, -1.2, 1.5, -1.9, -np.pi / 2, 0.0]} if s % 2 else None)
-            env.step(np.zeros(6))
-            assert client_id(env) == cid and env.unwrapped.world.robot_id == robot
-            bodies.append(client.getNumBodies() - len(env.unwrapped.obstacles))
-        assert len(set(bodies)) == 1, f"bodies beyond the obstacles of the episode: {bodies}"
-    finally:
-        env.close()
+def test_reset_never_recreates_the_client_nor_leaks_bodies(make_env):
+    env = make_env(ENV_ID, scenario="clutter")
+    env.reset(seed=0)
+    cid, robot = client_id(env), env.unwrapped.world.robot_id
+    client = env.unwrapped.world.client
+    bodies = []
+    for s in range(40):
+        env.reset(seed=s, options={"q_start_rad": [0.0, -1.2, 1.5, -1.9, -np.pi / 2, 0.0]} if s % 2 else None)
+        env.step(np.zeros(6))
+        assert client_id(env) == cid and env.unwrapped.world.robot_id == robot
+        bodies.append(client.getNumBodies() - len(env.unwrapped.obstacles))
+    assert len(set(bodies)) == 1, f"bodies beyond the obstacles of the episode: {bodies}"
 
 
 # -- pickle and deepcopy --------------------------------------------------------------------------------------
@@ -120,40 +110,34 @@ COPIERS = {"pickle": lambda e: pickle.loads(pickle.dumps(e)), "deepcopy": copy.d
 
 @pytest.mark.parametrize("how", sorted(COPIERS))
 @pytest.mark.parametrize("wrapped", [True, False], ids=["gym.make", "unwrapped"])
-def test_copied_env_owns_its_own_client(how, wrapped):
+def test_copied_env_owns_its_own_client(closing, how, wrapped):
     kwargs = {"scenario": "paper_task1_coworker", "controller_overrides": {"K_p": [3.0, 3.0]}}
-    original = gym.make(ENV_ID, **kwargs) if wrapped else NullSpaceEnv(**kwargs)
+    original = closing(gym.make(ENV_ID, **kwargs) if wrapped else NullSpaceEnv(**kwargs))
+    original.reset(seed=4)
+    original.step(np.zeros(6))
+    clone = COPIERS[how](original)
     try:
-        original.reset(seed=4)
-        original.step(np.zeros(6))
-        clone = COPIERS[how](original)
-        try:
-            assert client_id(clone) != client_id(original), "the copy shares the original's PyBullet client"
-            assert pybullet.isConnected(physicsClientId=client_id(clone))
-            assert clone.unwrapped.config == original.unwrapped.config
-            assert clone.unwrapped.controller_config == original.unwrapped.controller_config
-            assert clone.unwrapped.scenario == original.unwrapped.scenario
-            np.testing.assert_array_equal(_episode(clone, 11), _episode(original, 11))
-        finally:
-            clone.close()
-            del clone
-            gc.collect()
-        # closing and collecting the copy must leave the original running
-        assert pybullet.isConnected(physicsClientId=client_id(original))
-        original.step(np.zeros(6))
+        assert client_id(clone) != client_id(original), "the copy shares the original's PyBullet client"
+        assert pybullet.isConnected(physicsClientId=client_id(clone))
+        assert clone.unwrapped.config == original.unwrapped.config
+        assert clone.unwrapped.controller_config == original.unwrapped.controller_config
+        assert clone.unwrapped.scenario == original.unwrapped.scenario
+        np.testing.assert_array_equal(_episode(clone, 11), _episode(original, 11))
     finally:
-        original.close()
-
-
-def test_garbage_collected_copy_does_not_disconnect_the_original():
-    original = gym.make(ENV_ID)
-    try:
-        original.reset(seed=0)
-        pickle.loads(pickle.dumps(original))  # dropped at once
+        clone.close()
+        del clone
         gc.collect()
-        original.step(np.zeros(6))
-    finally:
-        original.close()
+    # closing and collecting the copy must leave the original running
+    assert pybullet.isConnected(physicsClientId=client_id(original))
+    original.step(np.zeros(6))
+
+
+def test_garbage_collected_copy_does_not_disconnect_the_original(make_env):
+    original = make_env(ENV_ID)
+    original.reset(seed=0)
+    pickle.loads(pickle.dumps(original))  # dropped at once
+    gc.collect()
+    original.step(np.zeros(6))
 
 
 # -- vectorised ---------------------------------------------------------------------------------------------------
@@ -163,31 +147,25 @@ def _make_env():
     return gym.make("avnsi_gym/NullSpaceReach-v0", scenario="clutter")
 
 
-def test_gymnasium_async_vector_env():
-    venv = gym.vector.AsyncVectorEnv([_make_env, _make_env])
-    try:
-        obs, info = venv.reset(seed=[0, 1])
-        assert obs["q"].shape == (2, 6) and np.all(np.isfinite(obs["q"]))
-        assert not np.array_equal(obs["feature"][0], obs["feature"][1])  # different seeds, different cameras
-        for _ in range(5):
-            obs, reward, terminated, truncated, info = venv.step(np.zeros((2, 6), dtype=np.float32))
-        assert reward.shape == (2,) and np.all(np.isfinite(reward))
-        assert np.all(np.isfinite(info["task_error_px"]))
-    finally:
-        venv.close()
+def test_gymnasium_async_vector_env(closing):
+    venv = closing(gym.vector.AsyncVectorEnv([_make_env, _make_env]))
+    obs, info = venv.reset(seed=[0, 1])
+    assert obs["q"].shape == (2, 6) and np.all(np.isfinite(obs["q"]))
+    assert not np.array_equal(obs["feature"][0], obs["feature"][1])  # different seeds, different cameras
+    for _ in range(5):
+        obs, reward, terminated, truncated, info = venv.step(np.zeros((2, 6), dtype=np.float32))
+    assert reward.shape == (2,) and np.all(np.isfinite(reward))
+    assert np.all(np.isfinite(info["task_error_px"]))
 
 
-def test_sb3_subproc_vec_env():
+def test_sb3_subproc_vec_env(closing):
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    venv = SubprocVecEnv([_make_env, _make_env])
-    try:
-        venv.seed(3)
-        obs = venv.reset()
-        assert obs["q"].shape == (2, 6)
-        for _ in range(5):
-            obs, reward, done, infos = venv.step(np.zeros((2, 6), dtype=np.float32))
-        assert reward.shape == (2,) and np.all(np.isfinite(reward)) and len(infos) == 2
-        assert all(np.isfinite(i["task_error_px"]) for i in infos)
-    finally:
-        venv.close()
+    venv = closing(SubprocVecEnv([_make_env, _make_env]))
+    venv.seed(3)
+    obs = venv.reset()
+    assert obs["q"].shape == (2, 6)
+    for _ in range(5):
+        obs, reward, done, infos = venv.step(np.zeros((2, 6), dtype=np.float32))
+    assert reward.shape == (2,) and np.all(np.isfinite(reward)) and len(infos) == 2
+    assert all(np.isfinite(i["task_error_px"]) for i in infos)

@@ -9,6 +9,7 @@ the comparison is like with like. Bounds: growth < 30 MB over the 5e3-tick CI so
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 
@@ -19,36 +20,19 @@ import pytest
 import avnsi_gym  # noqa: F401
 from avnsi_gym.operators import make_operator
 from avnsi_gym.scene.scenarios import scenario_names
+from tests.helpers import finite_everywhere, rss_mb
 
 ENV_IDS = ("avnsi_gym/NullSpaceReach-v0", "avnsi_gym/NullSpaceTrack-v0")
 OPERATORS = ("none", "paper", "repulsive", "grab_link", "human_paper", "random")
 
 
-def rss_mb() -> float:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    raise RuntimeError("no VmRSS in /proc/self/status")
-
-
-def _finite(value) -> bool:
-    if isinstance(value, dict):
-        return all(_finite(v) for v in value.values())
-    if isinstance(value, (list, tuple)):
-        return all(_finite(v) for v in value)
-    if isinstance(value, np.ndarray) and value.dtype.kind == "f":
-        return bool(np.all(np.isfinite(value)))
-    if isinstance(value, (float, np.floating)):
-        return math.isfinite(float(value))
-    return True
-
-
 def _check_tick(env, obs, reward, info, bounds, where: str) -> None:
     c = env.unwrapped.controller
     bz, bk = bounds
-    assert _finite(obs) and math.isfinite(reward), f"{where}: non-finite observation or reward"
-    assert _finite(info), f"{where}: non-finite info {[k for k, v in info.items() if not _finite(v)]}"
+    assert finite_everywhere(obs) and math.isfinite(reward), f"{where}: non-finite observation or reward"
+    assert finite_everywhere(info), (
+        f"{where}: non-finite info {[k for k, v in info.items() if not finite_everywhere(v)]}"
+    )
     outside = [k for k, v in obs.items() if not env.observation_space[k].contains(v)]
     assert not outside, f"{where}: observation outside its space: {outside}"
     assert np.max(np.abs(info["u"])) <= c.config.max_joint_speed_rad_s + 1e-9, f"{where}: |u| over the limit"
@@ -76,8 +60,7 @@ def soak(total_ticks: int, seed: int, block_ticks: int, warmup_blocks: int = 1) 
         env_id = ENV_IDS[rng.integers(len(ENV_IDS))]
         scenario = scenarios[rng.integers(len(scenarios))]
         sim_mode = "dynamic" if rng.random() < 0.3 else "kinematic"
-        env = gym.make(env_id, scenario=scenario, sim_mode=sim_mode)
-        try:
+        with contextlib.closing(gym.make(env_id, scenario=scenario, sim_mode=sim_mode)) as env:
             block_end = min(ticks + block_ticks, total_ticks)
             while ticks < block_end:
                 op_name = OPERATORS[rng.integers(len(OPERATORS))]
@@ -98,10 +81,8 @@ def soak(total_ticks: int, seed: int, block_ticks: int, warmup_blocks: int = 1) 
                     _check_tick(env, obs, reward, info, bounds, f"{where0} tick {k}")
                     if terminated or truncated or ticks >= block_end:
                         break
-                assert _finite(env.unwrapped.episode_safety())
+                assert finite_everywhere(env.unwrapped.episode_safety())
                 episodes += 1
-        finally:
-            env.close()
         gc.collect()
         rss_after_block.append(rss_mb())
     return {"ticks": ticks, "episodes": episodes, "rss": rss_after_block, "warmup": warmup_blocks, "combos": combos}

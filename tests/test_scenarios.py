@@ -9,17 +9,16 @@ import avnsi_gym
 from avnsi_gym.config import ConfigError
 from avnsi_gym.safety.monitor import SafetyConfig
 from avnsi_gym.scene.scenarios import draw_layout, load_scenario, scenario_names
-from avnsi_gym.sim import BulletWorld
 from tests.helpers import push_joints_2_and_3_after_convergence
 
 SHIPPED = ("empty", "paper_task1_coworker", "paper_task2_toolbox", "clutter", "moving_human")
 TASK_ENV = {"setpoint": "avnsi_gym/NullSpaceReach-v0", "circle": "avnsi_gym/NullSpaceTrack-v0"}
 
 
-def _env_for(name, **kw):
+def _env_for(make_env, name, **kw):
     spec = load_scenario(name)
     env_id = TASK_ENV[spec.tasks[0]] if spec.tasks else "avnsi_gym/NullSpaceReach-v0"
-    return gym.make(env_id, scenario=name, **kw)
+    return make_env(env_id, scenario=name, **kw)
 
 
 def test_shipped_scenarios_exist():
@@ -27,16 +26,13 @@ def test_shipped_scenarios_exist():
 
 
 @pytest.mark.parametrize("name", SHIPPED)
-def test_no_shipped_scenario_starts_inside_the_margin(name):
-    env = _env_for(name)
+def test_no_shipped_scenario_starts_inside_the_margin(make_env, name):
+    env = _env_for(make_env, name)
     margin = env.unwrapped.safety_config.safety_margin_m
-    try:
-        for seed in range(100):
-            _, info = env.reset(seed=seed)
-            assert info["min_clearance_m"] >= margin, (name, seed, info["min_clearance_m"])
-            assert not info["in_collision"] and info["cost"] == 0.0
-    finally:
-        env.close()
+    for seed in range(100):
+        _, info = env.reset(seed=seed)
+        assert info["min_clearance_m"] >= margin, (name, seed, info["min_clearance_m"])
+        assert not info["in_collision"] and info["cost"] == 0.0
 
 
 def test_heldout_layouts_never_come_from_the_train_distribution():
@@ -98,82 +94,75 @@ def test_unknown_scenario_name_lists_the_shipped_ones():
         gym.make("avnsi_gym/NullSpaceReach-v0", scenario="no_such_scenario")
 
 
-def test_fixed_scenario_starting_in_collision_raises(tmp_path):
+def test_fixed_scenario_starting_in_collision_raises(make_env, tmp_path):
     path = tmp_path / "blocked.yaml"
     path.write_text(
         "name: blocked\nobstacles:\n  - {name: wall, shape: box, position_m: [0, 0, 0.3], "
         "half_extents_m: [0.1, 0.1, 0.1]}\n"
     )
-    env = gym.make("avnsi_gym/NullSpaceReach-v0", scenario=str(path))
+    env = make_env(scenario=str(path))
     with pytest.raises(ValueError, match="safety margin.*'wall'"):
         env.reset(seed=0)
-    env.close()
 
 
 @pytest.mark.parametrize("sim_mode", ["kinematic", "dynamic"])
-def test_driving_a_link_into_a_box_is_detected_naming_the_link(sim_mode):
+def test_driving_a_link_into_a_box_is_detected_naming_the_link(make_world, sim_mode):
     """Rotate the base toward a box placed beside the forearm: contact is reported on the forearm link."""
-    w = BulletWorld()
-    try:
-        q = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])  # forearm horizontal along -x
-        w.set_q(q)
-        forearm = w.link_ids[2]
-        box = w.add_box_obstacle((-0.15, -0.2, 0.514), (0.04, 0.04, 0.1))  # 53 deg round from the forearm
-        if sim_mode == "dynamic":
-            w.configure_dynamics(1 / 240)
-        hit, forces = None, 0.0
-        for _ in range(90):
-            if sim_mode == "kinematic":
-                w.step_kinematic(np.array([1.0, 0, 0, 0, 0, 0]), 1 / 30)
-            else:
-                w.step_dynamic(np.array([1.0, 0, 0, 0, 0, 0]), 8)
-                forces = max(forces, w.contact_normal_forces_n().get(box, 0.0))
-            best = min(w.link_clearances(0.3), key=lambda cp: cp.distance_m)
-            if best.distance_m < 0:
-                hit = best
-                break
-        assert hit is not None and hit.link == forearm and hit.obstacle == box
-        if sim_mode == "dynamic":
-            assert forces > 0.0
-    finally:
-        w.close()
+    w = make_world()
+    q = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])  # forearm horizontal along -x
+    w.set_q(q)
+    forearm = w.link_ids[2]
+    box = w.add_box_obstacle((-0.15, -0.2, 0.514), (0.04, 0.04, 0.1))  # 53 deg round from the forearm
+    if sim_mode == "dynamic":
+        w.configure_dynamics(1 / 240)
+    hit, forces = None, 0.0
+    for _ in range(90):
+        if sim_mode == "kinematic":
+            w.step_kinematic(np.array([1.0, 0, 0, 0, 0, 0]), 1 / 30)
+        else:
+            w.step_dynamic(np.array([1.0, 0, 0, 0, 0, 0]), 8)
+            forces = max(forces, w.contact_normal_forces_n().get(box, 0.0))
+        best = min(w.link_clearances(0.3), key=lambda cp: cp.distance_m)
+        if best.distance_m < 0:
+            hit = best
+            break
+    assert hit is not None and hit.link == forearm and hit.obstacle == box
+    if sim_mode == "dynamic":
+        assert forces > 0.0
 
 
-def test_coworker_reach_makes_cost_fire_with_zero_intent_and_fills_episode_safety():
-    env = gym.make("avnsi_gym/NullSpaceReach-v0", scenario="paper_task1_coworker", sim_mode="dynamic")
-    try:
-        obs, info = env.reset(seed=0)
-        costs = []
-        while True:
-            obs, r, term, trunc, info = env.step(np.zeros(6))
-            costs.append(info["cost"])
-            if term or trunc:
-                break
-        costs = np.array(costs)
-        t = np.arange(1, len(costs) + 1) / 30.0
-        assert costs.sum() > 0 and np.all(costs[t < 6.0] == 0)  # fires only once the co-worker reaches in
-        s = info["episode_safety"]
-        for key in (
-            "collision_count",
-            "contact_steps",
-            "min_clearance_m",
-            "time_below_margin_s",
-            "task_error_rms_px",
-            "task_error_max_px",
-            "task_error_max_after_convergence_px",
-            "max_null_space_leak_m_s",
-            "effort_rad",
-            "joint_travel_rad",
-            "marker_left_image",
-            "feature_lost_s",
-            "ssm_violation_time_s",
-            "max_force_ratio",
-        ):
-            assert key in s, key
-        assert s["time_below_margin_s"] == pytest.approx(costs.sum() / 30.0)
-        assert s["ssm_violation_time_s"] > 0
-    finally:
-        env.close()
+def test_coworker_reach_makes_cost_fire_with_zero_intent_and_fills_episode_safety(make_env):
+    env = make_env(scenario="paper_task1_coworker", sim_mode="dynamic")
+    obs, info = env.reset(seed=0)
+    costs = []
+    while True:
+        obs, r, term, trunc, info = env.step(np.zeros(6))
+        costs.append(info["cost"])
+        if term or trunc:
+            break
+    costs = np.array(costs)
+    t = np.arange(1, len(costs) + 1) / 30.0
+    assert costs.sum() > 0 and np.all(costs[t < 6.0] == 0)  # fires only once the co-worker reaches in
+    s = info["episode_safety"]
+    for key in (
+        "collision_count",
+        "contact_steps",
+        "min_clearance_m",
+        "time_below_margin_s",
+        "task_error_rms_px",
+        "task_error_max_px",
+        "task_error_max_after_convergence_px",
+        "max_null_space_leak_m_s",
+        "effort_rad",
+        "joint_travel_rad",
+        "marker_left_image",
+        "feature_lost_s",
+        "ssm_violation_time_s",
+        "max_force_ratio",
+    ):
+        assert key in s, key
+    assert s["time_below_margin_s"] == pytest.approx(costs.sum() / 30.0)
+    assert s["ssm_violation_time_s"] > 0
 
 
 def test_protective_separation_formula():
@@ -184,23 +173,17 @@ def test_protective_separation_formula():
     assert cfg.protective_separation_m(-1.0) == pytest.approx(cfg.protective_separation_m(0.0))
 
 
-def test_dynamic_mode_keeps_the_task_while_the_operator_pushes_joints_2_and_3():
-    env = gym.make("avnsi_gym/NullSpaceReach-v0", sim_mode="dynamic")
-    try:
-        moved, worst = push_joints_2_and_3_after_convergence(env, push_steps=150)
-        assert moved > 0.2
-        assert worst < 3.0
-    finally:
-        env.close()
+def test_dynamic_mode_keeps_the_task_while_the_operator_pushes_joints_2_and_3(make_env):
+    env = make_env(sim_mode="dynamic")
+    moved, worst = push_joints_2_and_3_after_convergence(env, push_steps=150)
+    assert moved > 0.2
+    assert worst < 3.0
 
 
 @pytest.mark.parametrize("env_id", avnsi_gym.ENV_IDS)
-def test_check_env_in_dynamic_mode_with_obstacles(env_id):
-    env = gym.make(env_id, sim_mode="dynamic", scenario="clutter")
-    try:
-        gym_check_env(env.unwrapped, skip_render_check=True)
-    finally:
-        env.close()
+def test_check_env_in_dynamic_mode_with_obstacles(make_env, env_id):
+    env = make_env(env_id, sim_mode="dynamic", scenario="clutter")
+    gym_check_env(env.unwrapped, skip_render_check=True)
 
 
 def test_dynamic_mode_is_deterministic():

@@ -124,17 +124,12 @@ def test_start_margin_is_the_larger_of_safety_margin_and_clutter_clearance():
     assert _scene(FakeWorld(), "clutter").start_margin_m == max(SafetyConfig().safety_margin_m, clutter)
 
 
-def test_scene_in_a_real_world_builds_its_bodies():
-    from avnsi_gym.sim import BulletWorld
-
-    world = BulletWorld()
-    try:
-        scene = _scene(world, "paper_task1_coworker")
-        scene.reset(np.random.default_rng(0), Q_DEFAULT, user_q=False)
-        assert world.obstacle_ids == scene.body_ids and len(scene.human_ids) == 5 and not scene.object_ids
-        assert {p.region for p in scene.people.values()} == {"hand", "lower_arm", "upper_arm", "chest", "skull"}
-        assert min(cp.distance_m for cp in world.link_clearances(0.3)) >= scene.start_margin_m
-        scene.build([])  # an empty layout removes every body
-        assert world.obstacle_ids == [] and scene.obstacles == []
-    finally:
-        world.close()
+def test_scene_in_a_real_world_builds_its_bodies(make_world):
+    world = make_world()
+    scene = _scene(world, "paper_task1_coworker")
+    scene.reset(np.random.default_rng(0), Q_DEFAULT, user_q=False)
+    assert world.obstacle_ids == scene.body_ids and len(scene.human_ids) == 5 and not scene.object_ids
+    assert {p.region for p in scene.people.values()} == {"hand", "lower_arm", "upper_arm", "chest", "skull"}
+    assert min(cp.distance_m for cp in world.link_clearances(0.3)) >= scene.start_margin_m
+    scene.build([])  # an empty layout removes every body
+    assert world.obstacle_ids == [] and scene.obstacles == []

@@ -90,7 +90,7 @@ def test_detection_on_the_robot_matches_the_analytic_projection(robot_scene):
     x, corners, info = sensor.measure()  # no prediction yet: full frame
     assert info["full_frame"] and x is not None
     assert 0.7 < info["marker_facing_cos"] < 0.9
-    assert np.linalg.norm(x - cam.project(r)) < 0.5  # brief: 1 px
+    assert np.linalg.norm(x - cam.project(r)) < 0.5  # the required accuracy is 1 px
     # the printed centre is 2 mm in front of r: about 1 px away in this view; the reported point is r
     assert np.linalg.norm(info["printed_centre_px"] - cam.project(plate.centre_m)) < 0.5
     assert np.linalg.norm(info["printed_centre_px"] - cam.project(r)) > 0.5

@@ -7,7 +7,6 @@ from pybullet_utils.bullet_client import BulletClient
 
 from avnsi_gym.sensing.camera import PinholeCamera, look_at_rotation
 from avnsi_gym.sensing.render import CameraRenderer, MarkerPlate, Roi
-from avnsi_gym.sim.world import BulletWorld
 
 RADIUS_M = 0.012
 NEAR_M, FAR_M = 0.05, 10.0
@@ -56,7 +55,7 @@ def test_sphere_renders_where_project_predicts_full_frame_and_roi(scene):
         roi_err.append(np.linalg.norm(_centroid(rr.render(roi), 0, roi.origin) - x))
         if i < 2:
             full_err.append(np.linalg.norm(_centroid(rr.render(None), 0) - x))
-    # the brief asks for 1 px; a half-pixel convention error (0.5 px) must fail, so the bound is tighter
+    # the required accuracy is 1 px; a half-pixel convention error (0.5 px) must fail, so the bound is tighter
     assert max(full_err) < 0.3, full_err
     assert max(roi_err) < 0.3, roi_err
 
@@ -102,26 +101,23 @@ def test_opengl_to_pinhole_convention(scene):
     assert not _mask(rr.render(Roi.around(xc, 300, cam.width_px, cam.height_px)), 1).any()
 
 
-def test_marker_plate_is_visual_only_and_follows_the_flange():
-    world = BulletWorld()
-    try:
-        c = world.client
-        q = np.array([0.3, -1.3, 1.4, -0.1, -np.pi / 2, 0.0])
-        world.set_q(q)
-        box = world.add_box_obstacle([-0.37, -0.23, 0.2], [0.05, 0.05, 0.05])
-        before = [(p.link, round(p.distance_m, 9)) for p in world.closest_points(0.5)]
-        plate = MarkerPlate.attach(c, world.robot_id, world.marker_link)
-        assert c.getCollisionShapeData(plate.body_id, -1) == ()
-        assert c.getClosestPoints(plate.body_id, world.robot_id, 1.0) == ()
-        assert c.getClosestPoints(plate.body_id, box, 1.0) == ()
-        assert [(p.link, round(p.distance_m, 9)) for p in world.closest_points(0.5)] == before
-        for q_new in (q, q + 0.2):
-            world.set_q(q_new)
-            plate.sync()
-            st = c.getLinkState(world.robot_id, world.marker_link, computeForwardKinematics=True)
-            n = np.asarray(c.getMatrixFromQuaternion(st[5])).reshape(3, 3)[:, 2]
-            np.testing.assert_allclose(plate.mount_position_m, world.marker_position_m(), atol=1e-6)
-            np.testing.assert_allclose(plate.normal, n, atol=1e-6)
-            np.testing.assert_allclose(plate.centre_m, world.marker_position_m() + plate.face_offset_m * n, atol=1e-6)
-    finally:
-        world.close()
+def test_marker_plate_is_visual_only_and_follows_the_flange(make_world):
+    world = make_world()
+    c = world.client
+    q = np.array([0.3, -1.3, 1.4, -0.1, -np.pi / 2, 0.0])
+    world.set_q(q)
+    box = world.add_box_obstacle([-0.37, -0.23, 0.2], [0.05, 0.05, 0.05])
+    before = [(p.link, round(p.distance_m, 9)) for p in world.closest_points(0.5)]
+    plate = MarkerPlate.attach(c, world.robot_id, world.marker_link)
+    assert c.getCollisionShapeData(plate.body_id, -1) == ()
+    assert c.getClosestPoints(plate.body_id, world.robot_id, 1.0) == ()
+    assert c.getClosestPoints(plate.body_id, box, 1.0) == ()
+    assert [(p.link, round(p.distance_m, 9)) for p in world.closest_points(0.5)] == before
+    for q_new in (q, q + 0.2):
+        world.set_q(q_new)
+        plate.sync()
+        st = c.getLinkState(world.robot_id, world.marker_link, computeForwardKinematics=True)
+        n = np.asarray(c.getMatrixFromQuaternion(st[5])).reshape(3, 3)[:, 2]
+        np.testing.assert_allclose(plate.mount_position_m, world.marker_position_m(), atol=1e-6)
+        np.testing.assert_allclose(plate.normal, n, atol=1e-6)
+        np.testing.assert_allclose(plate.centre_m, world.marker_position_m() + plate.face_offset_m * n, atol=1e-6)

@@ -6,7 +6,6 @@ import json
 import tempfile
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
@@ -58,21 +57,18 @@ def trained(tmp_path_factory):
     return {"tmp": tmp, "cfg": cfg, "out": out, "summary": summary, "leaked": leaked}
 
 
-def _acts(op, env_id="avnsi_gym/NullSpaceReach-v0", scenario="clutter", steps=20):
-    env = gym.make(env_id, scenario=scenario, scenario_split="heldout")
-    try:
-        obs, info = env.reset(seed=1)
-        op_ = make_operator("policy", env, **op)
-        op_.reset(1)
-        for _ in range(steps):
-            a = op_.act(obs, info)
-            assert a.shape == (6,) and a.dtype == np.float32
-            assert np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0)
-            obs, _, term, trunc, info = env.step(a)
-            if term or trunc:
-                break
-    finally:
-        env.close()
+def _acts(make_env, op, env_id="avnsi_gym/NullSpaceReach-v0", scenario="clutter", steps=20):
+    env = make_env(env_id, scenario=scenario, scenario_split="heldout")
+    obs, info = env.reset(seed=1)
+    op_ = make_operator("policy", env, **op)
+    op_.reset(1)
+    for _ in range(steps):
+        a = op_.act(obs, info)
+        assert a.shape == (6,) and a.dtype == np.float32
+        assert np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0)
+        obs, _, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
 
 
 def test_smoke_training_writes_files(trained):
@@ -97,11 +93,14 @@ def test_training_logs_to_tensorboard_inside_the_run_folder(trained):
     assert not trained["leaked"], f"SB3 wrote its default log folder outside the run: {trained['leaked']}"
 
 
-def test_checkpoint_and_folder_load_through_policy_operator(trained):
+def test_checkpoint_and_folder_load_through_policy_operator(make_env, trained):
     out = trained["out"]
-    _acts({"path": str(out)})  # the agent folder: model, statistics, residual from agent.json
+    _acts(make_env, {"path": str(out)})  # the agent folder: model, statistics, residual from agent.json
     model, vn, _ = latest_checkpoint(out / "checkpoints")
-    _acts({"path": str(model), "vecnormalize_path": str(vn), "residual_base": "repulsive", "residual_scale": 0.3})
+    _acts(
+        make_env,
+        {"path": str(model), "vecnormalize_path": str(vn), "residual_base": "repulsive", "residual_scale": 0.3},
+    )
 
 
 def test_resume_continues_the_step_count(trained, tmp_path):
@@ -165,22 +164,18 @@ def test_resume_without_checkpoint_names_the_folder(tmp_path):
         run_training(cfg, tmp_path / "empty", resume=True, progress=False)
 
 
-def test_missing_and_corrupt_model_files_name_the_path(tmp_path):
-    env = gym.make("avnsi_gym/NullSpaceReach-v0")
-    try:
-        missing = tmp_path / "missing.zip"
-        with pytest.raises(ValueError, match="missing.zip"):
-            make_operator("policy", env, path=str(missing))
-        corrupt = tmp_path / "corrupt.zip"
-        corrupt.write_bytes(b"not a zip at all")
-        with pytest.raises(ValueError, match="corrupt.zip"):
-            make_operator("policy", env, path=str(corrupt))
-        folder = tmp_path / "agent"
-        folder.mkdir()
-        with pytest.raises(ValueError, match="model"):
-            make_operator("policy", env, path=str(folder))
-    finally:
-        env.close()
+def test_missing_and_corrupt_model_files_name_the_path(env, tmp_path):
+    missing = tmp_path / "missing.zip"
+    with pytest.raises(ValueError, match="missing.zip"):
+        make_operator("policy", env, path=str(missing))
+    corrupt = tmp_path / "corrupt.zip"
+    corrupt.write_bytes(b"not a zip at all")
+    with pytest.raises(ValueError, match="corrupt.zip"):
+        make_operator("policy", env, path=str(corrupt))
+    folder = tmp_path / "agent"
+    folder.mkdir()
+    with pytest.raises(ValueError, match="model"):
+        make_operator("policy", env, path=str(folder))
 
 
 @pytest.mark.parametrize(
