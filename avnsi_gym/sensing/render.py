@@ -10,7 +10,7 @@ depth is positive in front of the camera, image rows grow downwards and nothing 
 ``(a, b) = PIXEL_SHIFT = (0, 1)``: TinyRenderer samples rendered pixel ``i`` at window coordinate
 ``i`` (not ``i + 0.5``) and flips rows, and with this shift rendered pixel ``(col i, row j)`` shows
 the scene at ``(u, v) = (i, j)``, the OpenCV convention of ``project()`` and of ArUco corners (checked
-by ``tests/test_vision_render.py`` with sphere centroids: < 0.1 px). An ROI is the same sensor
+by ``tests/test_sensing_render.py`` with sphere centroids: < 0.1 px). An ROI is the same sensor
 restricted to columns ``[x0, x0 + w)`` and rows ``[y0, y0 + h)``: the same matrices with
 ``u0 - x0, v0 - y0`` and size ``w x h`` (an off-axis frustum); its pixels equal the full frame's crop.
 """
