@@ -2,7 +2,7 @@
 # When an obstacle starts moving (or changes velocity) while the image target is fixed, it extrapolates the obstacle at
 # its present velocity over horizon_s and plans a path on the self-motion manifold {q : fk(q) = r} that keeps the arm
 # the largest margin from it (margins_m, tried in order), at joint speeds up to speed_fraction x the env's intent limit
-# (avnsi_gym/planning.py); the intent tracks that path. Otherwise (no moving obstacle, a moving target, no feasible
+# (avnsi_gym/operators/planning.py); the intent tracks that path. Otherwise (no moving obstacle, a moving target, no feasible
 # path, the plan run out) the intent is the `fallback` potential field's.
 fallback: repulsive         # configs/operators/<fallback>.yaml: the potential field used when there is no plan
 horizon_s: 15.0             # planning horizon [s]
