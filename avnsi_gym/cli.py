@@ -10,6 +10,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from avnsi_gym.experiments.executor import one_line
 from avnsi_gym.registration import SIM_MODES
 
 
@@ -194,10 +195,15 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_out(args: argparse.Namespace) -> str:
+    """``train``'s output folder: ``--out``, or ``train_out/<config name>``."""
+    return args.out or f"train_out/{Path(args.config).stem}"
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from avnsi_gym.experiments.train import run_training
 
-    out = args.out or f"train_out/{Path(args.config).stem}"
+    out = _train_out(args)
     _check_out(out)
     if args.total_timesteps is not None and args.total_timesteps < 1:
         raise ValueError(f"--total-timesteps must be a positive number of steps, got {args.total_timesteps}")
@@ -333,13 +339,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             raise
         kept = _INTERRUPTED.get(args.command, "outputs written before the interrupt are complete; the rest is not")
-        out = getattr(args, "out", None) or (f"train_out/{Path(args.config).stem}" if args.command == "train" else "")
+        out = _train_out(args) if args.command == "train" else getattr(args, "out", None) or ""
         print(f"avnsi-gym {args.command}: interrupted; {kept.format(out=out)}", file=sys.stderr)
         return 130
     except Exception as exc:  # every failure is one line; --debug shows the traceback
         if args.debug:
             raise
-        msg = " ".join(str(exc).split()) or type(exc).__name__
+        msg = one_line(exc) or type(exc).__name__
         print(f"avnsi-gym {args.command}: error: {msg}", file=sys.stderr)
         return 2
 

@@ -406,8 +406,7 @@ class NullSpaceEnv(gym.Env):
         self._safety = self.safety_monitor.assess(reading, q)
         if self._step > 0:
             leak = self._last_out.null_space_leak if self._last_out else 0.0
-            truth = self._truth
-            in_image = truth.depth_m > 0 and self._view.inside(*truth.x_px.tolist())
+            in_image = self._truth.in_image
             self.safety_monitor.record(self._safety, self._error_px, leak, self._last_d, q, self._visible, in_image)
 
     def _observation_space(self) -> spaces.Space:

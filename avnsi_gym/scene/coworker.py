@@ -98,7 +98,7 @@ def body_dimensions(height_m: float) -> BodyDimensions:
         hand_m=0.108 * height_m,
         shoulder_width_m=0.259 * height_m,
         shoulder_height_m=(0.818 - 0.530) * height_m,
-        neck_m=(1.0 - 0.818 - 0.130) * height_m + 0.130 * height_m - 2.0 * head_r,
+        neck_m=(1.0 - 0.818) * height_m - 2.0 * head_r,  # the head sphere's top at the body height
         radius_m={
             "torso": radius["torso"],
             "head": head_r,
@@ -196,11 +196,14 @@ class Coworker:
     swivel_rad: float = 0.35
     pelvis_velocity_m_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
+    def shoulder_m(self, side: str, t_s: float = 0.0) -> np.ndarray:
+        """The shoulder joint of ``side``'s arm at ``t_s`` (torso not turned) [m]."""
+        return self._shoulders(self._pelvis(t_s), 0.0)[side]
+
     def rest_palm_m(self, side: str, t_s: float = 0.0) -> np.ndarray:
         """Where the palm centre of ``side``'s arm hangs at rest at ``t_s`` (torso not turned)."""
         fwd, left = self._frame(0.0)
-        shoulder = self._shoulders(self._pelvis(t_s), 0.0)[side]
-        return self._rest_palm(shoulder, fwd, -left if side == "right" else left)
+        return self._rest_palm(self.shoulder_m(side, t_s), fwd, -left if side == "right" else left)
 
     def _pelvis(self, t_s):
         return self.pelvis_m + self.pelvis_velocity_m_s * t_s
@@ -255,11 +258,6 @@ class Coworker:
         """The radius of segment ``name`` [m]."""
         kind = name.rsplit("_", 1)[0] if name.endswith(("_left", "_right")) else name
         return self.body.radius_m[kind]
-
-    def palm_m(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """The active hand's commanded palm centre and its velocity (before the reach limit)."""
-        x = self.hand_path.at(complex(t_s, _COMPLEX_STEP_S))[:3]
-        return x.real.copy(), x.imag / _COMPLEX_STEP_S
 
 
 # -- the scenario's co-worker: what is drawn per episode -----------------------------------------------------------
@@ -377,7 +375,7 @@ def _turn_toward(person: Coworker, target: np.ndarray, fraction: float) -> float
 
 def _reachable(person: Coworker, hand: str, target: np.ndarray, fraction: float) -> bool:
     turned = dataclasses.replace(person, facing_rad=person.facing_rad + _turn_toward(person, target, fraction))
-    shoulder = turned.segments(0.0)[f"upper_arm_{hand}"][0]
+    shoulder = turned.shoulder_m(hand)
     return float(np.linalg.norm(target - shoulder)) < 0.95 * person.body.reach_m
 
 

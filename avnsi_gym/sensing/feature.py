@@ -31,6 +31,7 @@ class Projection:
     x_px: np.ndarray  #: image point; the image centre when the point lies on the camera's principal plane
     depth_m: float  #: along the optical axis; <= 0 behind the camera
     facing_cos: float  #: cosine between the flange normal and the direction to the camera
+    in_image: bool  #: in front of the camera and inside the image
 
 
 @dataclass(slots=True)
@@ -71,7 +72,8 @@ class CameraView(NamedTuple):
         else:  # on the camera's principal plane: there is no image point
             x = np.array((self.cu, self.cv))
         to_cam = self.position_m - r_m
-        return Projection(x, z, float(normal @ to_cam) / math.sqrt(float(to_cam @ to_cam)))
+        facing = float(normal @ to_cam) / math.sqrt(float(to_cam @ to_cam))
+        return Projection(x, z, facing, bool(z > 0 and self.inside(*x.tolist())))
 
 
 class FeatureSensor(Protocol):
@@ -85,15 +87,11 @@ class FeatureSensor(Protocol):
 class AnalyticFeatureSensor:
     """The exact projection by the true camera, measured when the point is in front of it and inside the image."""
 
-    def __init__(self) -> None:
-        self._view: CameraView | None = None
-
     def reset(self, camera: PinholeCamera, rng: np.random.Generator) -> None:
-        self._view = CameraView.of(camera)
+        pass  # the truth the env projects is all it measures
 
     def measure(self, truth: Projection) -> FeatureReading:
-        x = truth.x_px
-        return FeatureReading(x, bool(truth.depth_m > 0 and self._view.inside(*x.tolist())), NO_INFO)
+        return FeatureReading(truth.x_px, truth.in_image, NO_INFO)
 
 
 class RenderedSensor:

@@ -133,15 +133,10 @@ class EpisodeLog:
     def _check_partial_line(self, tail: bytes) -> None:
         """A writer killed mid-line leaves the start of a text row; anything else is not ours to cut off."""
         for cut in range(4):  # the kill may split a multi-byte character
-            try:
-                text = tail[: len(tail) - cut].decode("utf-8")
-                break
-            except UnicodeDecodeError:
-                continue
-        else:
-            text = "\0"
-        if "\0" in text:
-            raise ValueError(f"{self.path} ends in {len(tail)} bytes that are not text; move it away to start afresh")
+            with contextlib.suppress(UnicodeDecodeError):
+                if "\0" not in tail[: len(tail) - cut].decode("utf-8"):
+                    return
+        raise ValueError(f"{self.path} ends in {len(tail)} bytes that are not text; move it away to start afresh")
 
     def _parse(self, complete: bytes) -> None:
         try:
