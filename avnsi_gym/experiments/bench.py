@@ -42,6 +42,7 @@ import numpy as np
 
 import avnsi_gym  # noqa: F401  (registers the env IDs)
 from avnsi_gym.envs.plant import Plant
+from avnsi_gym.experiments.executor import default_workers
 from avnsi_gym.registration import SIM_MODES
 from avnsi_gym.robot import ur5
 from avnsi_gym.scene.layout import Scene
@@ -189,10 +190,7 @@ def _panda_available() -> bool:
 
 def machine_facts() -> dict[str, Any]:
     """CPU count, Python and library versions of this run."""
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        usable = os.cpu_count()
+    usable = default_workers()
     facts: dict[str, Any] = {
         "cpu_count": os.cpu_count(),
         "cpus_usable": usable,
