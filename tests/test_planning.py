@@ -103,6 +103,20 @@ def test_capped_clearance_is_the_exact_one_below_the_cap(rng):
                                        rtol=0, atol=1e-12)  # fmt: skip
 
 
+def test_capped_clearance_does_not_depend_on_the_pair_block(monkeypatch):
+    """The pairs are measured block by block; any block size gives the same clearances bit for bit."""
+    import avnsi_gym.operators.planning as planning
+
+    r = ur5.fk_dh(Q_START)
+    segs = arm_capsules(self_motion_samples(r, Q_START, 100))
+    centre = r + np.linspace(-0.4, 0.4, 25)[:, None] * np.array([1.0, 0.5, 0.0])
+    a, b = centre - [0.0, 0.0, 0.15], centre + [0.0, 0.0, 0.15]
+    whole = capsule_clearance_m(segs, a, b, 0.05, cap_m=0.17)
+    monkeypatch.setattr(planning, "_PAIR_BLOCK", 7)
+    assert np.array_equal(capsule_clearance_m(segs, a, b, 0.05, cap_m=0.17), whole)
+    assert (whole < 0.17).sum() > 7  # more pairs were measured than one block holds
+
+
 def _sweep(t_rel, start, velocity, radius=0.045):
     return CapsuleTrack.extrapolated(start, velocity, np.array([0.0, 0.0, 0.125]), radius, t_rel)
 

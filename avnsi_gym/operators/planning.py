@@ -36,7 +36,16 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from avnsi_gym.robot import ur5
-from avnsi_gym.robot.capsules import CAPSULE_RADIUS_M, SELF_CAPSULE_PAIRS, arm_capsules, segment_closest_points
+from avnsi_gym.robot.capsules import (
+    CAPSULE_RADIUS_M,
+    SELF_CAPSULE_PAIRS,
+    _dot3,
+    arm_capsules,
+    segment_closest_points,
+)
+
+#: capsule pairs measured at a time by :func:`capsule_clearance_m`
+_PAIR_BLOCK = 16384
 
 
 def wrap_rad(x: np.ndarray) -> np.ndarray:
@@ -64,28 +73,35 @@ def capsule_clearance_m(
     if cap_m is None:
         d = segment_distance(segs[:, None, :, 0], segs[:, None, :, 1], a[None, :, None], b[None, :, None])
         return (d - CAPSULE_RADIUS_M - radius_m).min(axis=2)
-    m_arm, h_arm = 0.5 * (segs[:, :, 0] + segs[:, :, 1]), 0.5 * np.linalg.norm(segs[:, :, 1] - segs[:, :, 0], axis=-1)
+    n, n_s = segs.shape[0], a.shape[0]
+    p0, seg = segs[:, :, 0], segs[:, :, 1] - segs[:, :, 0]
+    m_arm, h_arm = p0 + 0.5 * seg, 0.5 * np.sqrt(np.einsum("nkj,nkj->nk", seg, seg))
     m_obs, h_obs = 0.5 * (a + b), 0.5 * np.linalg.norm(b - a, axis=-1)
-    # first the whole arm's bounding sphere per posture against each obstacle sample, (N, S): most pairs end here
-    c_arm = m_arm.mean(axis=1)
-    r_arm = (np.linalg.norm(m_arm - c_arm[:, None], axis=-1) + h_arm + CAPSULE_RADIUS_M).max(axis=1)
-    coarse = np.linalg.norm(c_arm[:, None] - m_obs[None], axis=-1) - r_arm[:, None] - h_obs[None] - radius_m
-    out = np.full(coarse.shape, float(cap_m))
-    pn, ps = np.nonzero(coarse < cap_m)
-    if not pn.size:
-        return out
-    # then a lower bound on each arm capsule's surface distance for the pairs left, (P, 12): the distance from the
-    # obstacle's axis midpoint to the arm capsule's axis, less half the obstacle's axis
-    p0, p1 = segs[pn, :, 0], segs[pn, :, 1]
-    seg = p1 - p0
-    rel = m_obs[ps][:, None] - p0
-    along = np.clip(np.einsum("pkj,pkj->pk", rel, seg) / np.maximum(np.einsum("pkj,pkj->pk", seg, seg), 1e-18), 0, 1)
-    lower = np.linalg.norm(rel - along[..., None] * seg, axis=-1) - h_obs[ps][:, None] - CAPSULE_RADIUS_M - radius_m
-    p, k = np.nonzero(lower < cap_m)
-    if p.size:
-        n, s = pn[p], ps[p]
-        d = segment_distance(segs[n, k, 0], segs[n, k, 1], a[s], b[s]) - CAPSULE_RADIUS_M[k] - radius_m
-        np.minimum.at(out, (n, s), np.minimum(d, cap_m))
+    out = np.full((n, n_s), float(cap_m))
+    sq_obs = np.einsum("sj,sj->s", m_obs, m_obs)
+    for k in range(segs.shape[1]):
+        # first the capsule's bounding sphere against each obstacle sample's, as one matrix product:
+        # |m_arm - m_obs|^2 = |m_arm|^2 + |m_obs|^2 - 2 m_arm . m_obs, cut at the sum of both half-axes, both radii and
+        # the cap (with 1e-6 m to spare for the expansion's rounding); most pairs end here
+        m, r_k = np.ascontiguousarray(m_arm[:, k]), float(CAPSULE_RADIUS_M[k])
+        p0_k, seg_k, ends_k = np.ascontiguousarray(p0[:, k]), np.ascontiguousarray(seg[:, k]), segs[:, k]
+        reach = float(h_arm[:, k].max()) + r_k + h_obs + radius_m + cap_m + 1e-6  # (S,)
+        d2 = np.einsum("nj,nj->n", m, m)[:, None] + sq_obs[None] - 2.0 * (m @ m_obs.T)
+        cand_n, cand_s = np.nonzero(d2 < reach[None] ** 2)
+        # then, block by block (arrays that stay in cache cost a third of whole ones), a lower bound on the surface
+        # distance of the pairs left: the distance from the obstacle's axis midpoint to the capsule's axis, less half
+        # the obstacle's axis and both radii; the pairs below the cap are measured exactly
+        for i0 in range(0, cand_n.size, _PAIR_BLOCK):
+            bn, bs = cand_n[i0 : i0 + _PAIR_BLOCK], cand_s[i0 : i0 + _PAIR_BLOCK]
+            rel, sg = m_obs[bs] - p0_k[bn], seg_k[bn]
+            along = np.clip(_dot3(rel, sg) / np.maximum(_dot3(sg, sg), 1e-18), 0.0, 1.0)
+            lower = np.linalg.norm(rel - along[:, None] * sg, axis=-1) - h_obs[bs] - r_k - radius_m
+            near = lower < cap_m
+            if near.any():
+                nn, ss = bn[near], bs[near]
+                ends = ends_k[nn]
+                d = segment_distance(ends[:, 0], ends[:, 1], a[ss], b[ss]) - r_k - radius_m
+                np.minimum.at(out, (nn, ss), np.minimum(d, cap_m))
     return out
 
 

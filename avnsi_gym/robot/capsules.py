@@ -71,6 +71,12 @@ def posture_capsules(q: np.ndarray) -> np.ndarray:
     return out.reshape(2 * ur5.N_JOINTS, 2, 3)
 
 
+def _dot3(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The dot products over the last axis (3) of broadcast arrays, summed in index order as ``(x * y).sum(-1)``
+    does, without a reduction over a length-3 axis (numpy's costs several times as much)."""
+    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
+
+
 def segment_closest_points(
     p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -81,8 +87,8 @@ def segment_closest_points(
     vectorised; degenerate segments (points) are handled.
     """
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e = (d1 * d1).sum(-1), (d2 * d2).sum(-1)
-    b, c, f = (d1 * d2).sum(-1), (d1 * r).sum(-1), (d2 * r).sum(-1)
+    a, e = _dot3(d1, d1), _dot3(d2, d2)
+    b, c, f = _dot3(d1, d2), _dot3(d1, r), _dot3(d2, r)
     eps = 1e-12
     mx, mn = np.maximum, np.minimum
     a_eps, e_eps = mx(a, eps), mx(e, eps)
