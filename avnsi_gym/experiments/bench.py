@@ -126,6 +126,12 @@ FIGURES: tuple[tuple[str, str, str], ...] = (
     ),
     ("planner_search_over_env_tick_ratio", "x", "one planner search / one env tick, kinematic, empty"),
     (
+        "planner_coworker_search_s",
+        "s",
+        "one warm `planner` search against a co-worker's 8 body parts (its third plan in a held-out "
+        "coworker_pick_place episode; 1500 flange axes, tiny budget 200)",
+    ),
+    (
         "policy_decision_ms",
         "ms",
         "one decision of the default `policy` agent (the network and its observation), coworker_reach held-out",
@@ -426,6 +432,36 @@ def _planner_search_s(n_directions: int) -> Pair:
     return clock.per(1, 1.0)
 
 
+#: the co-worker search's scene and the plan of its episode that is timed again
+COWORKER_SEARCH_SCENARIO = ("coworker_pick_place", "heldout")
+COWORKER_SEARCH_PLAN = 3
+
+
+def _planner_coworker_search_s(n_directions: int, seed: int) -> Pair:
+    """One warm search of the ``planner`` operator against the body of a co-worker (every moving part a track): the
+    env runs a held-out ``coworker_pick_place`` episode under the planner until its third plan, and that search is
+    made again, timed, from the same posture, time and tracks."""
+    from avnsi_gym.operators import make_operator
+
+    with quiet_c_stdout():
+        env = gym.make(ENV_ID, scenario=COWORKER_SEARCH_SCENARIO[0], scenario_split=COWORKER_SEARCH_SCENARIO[1])
+    try:
+        op = make_operator("planner", env, overrides={"n_directions": n_directions})
+        obs, info = env.reset(seed=seed)
+        op.reset(seed)
+        while op.plans_made < COWORKER_SEARCH_PLAN:
+            obs, _, terminated, truncated, info = env.step(op.act(obs, info))
+            if terminated or truncated:
+                raise RuntimeError(f"the planner made {op.plans_made} plans in the bench's episode, fewer than 3")
+        q, moving = np.asarray(info["q"], dtype=float), op._moving()  # the posture and parts of that plan
+        clock = _Clock()
+        with clock:
+            op._replan(q, moving)
+        return clock.per(1, 1.0)
+    finally:
+        env.close()
+
+
 def _policy_decision_ms(steps: int, seed: int) -> Pair:
     """One ``act`` of the default ``policy`` operator (the shipped agent: its observation, normalisation and network
     forward pass), timed alone, on the ticks of a held-out ``coworker_reach`` episode driven by its own actions."""
@@ -628,6 +664,8 @@ def _measure_parts(fig: _Figures, envs: dict, ctl0: Any, ticks: list, seed: int,
         "planner_search_over_env_tick_ratio",
         (w * fig.wall["kinematic_steps_per_s"][-1], c * fig.cpu["kinematic_steps_per_s"][-1]),
     )
+    fig.say("planner search against a co-worker")
+    fig.add("planner_coworker_search_s", _planner_coworker_search_s(b["planner_directions"], seed))
     fig.say("policy decision")
     fig.add("policy_decision_ms", _policy_decision_ms(b["decision_steps"], seed))
 
