@@ -75,7 +75,11 @@ OUR_ERRORS = [
         ["gain", "takes no arguments"],
     ),
     ("train-empty-config", ["train", "--config", "{tmp}/empty.yaml", "--out", "{tmp}/t0"], ["empty.yaml", "empty"]),
-    ("train-unknown-preset", ["train", "--config", "nosuch", "--out", "{tmp}/t1"], ["nosuch", "dagger, dagger_clairvoyant, ppo"]),
+    (
+        "train-unknown-preset",
+        ["train", "--config", "nosuch", "--out", "{tmp}/t1"],
+        ["nosuch", "dagger, dagger_clairvoyant, ppo"],
+    ),
     (
         "bench-negative-threads",
         _quiet("bench", "--budget", "tiny", "--repeats", "1", "--torch-threads", "-1"),

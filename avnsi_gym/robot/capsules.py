@@ -73,8 +73,15 @@ def posture_capsules(q: np.ndarray) -> np.ndarray:
 
 def _dot3(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """The dot products over the last axis (3) of broadcast arrays, summed in index order as ``(x * y).sum(-1)``
-    does, without a reduction over a length-3 axis (numpy's costs several times as much)."""
+    does; on large arrays without numpy's reduction over a length-3 axis, which costs several times as much there
+    (on small ones the reduction's two calls cost less than the five of the sum)."""
+    if x.size < _DOT3_SMALL and y.size < _DOT3_SMALL:
+        return (x * y).sum(-1)
     return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
+
+
+#: arrays below this many elements take numpy's reduction in :func:`_dot3`
+_DOT3_SMALL = 3000
 
 
 def segment_closest_points(
