@@ -157,3 +157,27 @@ def test_vecnormalize_with_impossible_statistics_names_the_file(trained, env, tm
         pickle.dump(vn, fh)
     with pytest.raises(ValueError, match=r"tampered\.pkl.*corrupt"):
         make_operator("policy", env, path=trained["path"], vecnormalize_path=bad)
+
+
+@pytest.mark.parametrize("activation", ["Tanh", "ReLU", "ELU"])
+def test_numpy_mean_action_agrees_with_torch_or_is_not_used(env, tmp_path, activation):
+    """A plain tanh / ReLU MLP's mean action is computed in numpy and agrees with torch's mode to float32 rounding;
+    a network it cannot copy (here ELU) keeps torch's path, with the same actions."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from avnsi_gym.operators.policy import NumpyMeanAction
+
+    flat = FlattenObservation(gym.make(ENV_ID))
+    kwargs = {"net_arch": [32, 16], "activation_fn": getattr(torch.nn, activation)}
+    PPO("MlpPolicy", flat, policy_kwargs=kwargs, seed=1, device="cpu").save(tmp_path / "m.zip")
+    flat.close()
+    op = make_operator("policy", env, path=str(tmp_path / "m.zip"))
+    assert isinstance(op._mode_of, NumpyMeanAction) == (activation != "ELU")
+    rng = np.random.default_rng(0)
+    x = rng.normal(0.0, 3.0, (20, op.model.observation_space.shape[0])).astype(np.float32)
+    with torch.no_grad():
+        mode = op.model.policy.get_distribution(torch.as_tensor(x)).mode().numpy()
+    got = np.array([op.decide(row) for row in x])
+    np.testing.assert_allclose(got, mode, rtol=0, atol=1e-5)
+    assert np.abs(mode).max() > 1e-3  # the weights are not zero: the comparison sees the network

@@ -173,6 +173,47 @@ class ObsNormalizer:
         return {k: (np.asarray(v, np.float32) if k in self.keys else obs[k]) for k, v in out.items()}
 
 
+class NumpyMeanAction:
+    """The mean action of an SB3 actor-critic MLP (flatten features, linear layers with tanh / ReLU, a linear action
+    head) in float32 numpy, from the policy's weights copied once: for one observation at a time it costs a tenth
+    of torch's call, and agrees with it to float32 rounding (about 1e-7)."""
+
+    _ACTIVATIONS = {"Tanh": np.tanh, "ReLU": lambda h: np.maximum(h, 0.0)}
+
+    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray, Any]]):
+        self.layers = layers  #: (weight (in, out), bias, activation or None) per layer
+
+    @classmethod
+    def of(cls, policy: Any) -> NumpyMeanAction | None:
+        """The numpy copy of ``policy``'s mean action, or None when its network is not one it can copy."""
+        import torch
+        from stable_baselines3.common.torch_layers import FlattenExtractor
+
+        extractor = getattr(policy, "pi_features_extractor", policy.features_extractor)
+        if not isinstance(extractor, FlattenExtractor):
+            return None
+        modules = [*policy.mlp_extractor.policy_net, policy.action_net]
+        layers: list[tuple[np.ndarray, np.ndarray, Any]] = []
+        for m in modules:
+            if isinstance(m, torch.nn.Linear) and m.bias is not None:
+                w, b = m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy()
+                layers.append((w.astype(np.float32), b.astype(np.float32), None))
+            elif type(m).__name__ in cls._ACTIVATIONS and layers and layers[-1][2] is None:
+                w, b, _ = layers[-1]
+                layers[-1] = (w, b, cls._ACTIVATIONS[type(m).__name__])
+            else:
+                return None
+        return cls(layers) if layers and layers[-1][2] is None else None
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        h = np.asarray(x, dtype=np.float32).reshape(-1)
+        for w, b, activation in self.layers:
+            h = h @ w + b
+            if activation is not None:
+                h = activation(h)
+        return h
+
+
 @register_operator("policy")
 class PolicyOperator:
     """A stable-baselines3 model acting deterministically on the env's observations.
@@ -286,23 +327,33 @@ class PolicyOperator:
         return self.normalizer(x) if self.normalizer is not None else x
 
     def _distribution_of(self) -> Any:
-        """``decide``'s fast path, chosen once: the policy's ``get_distribution`` for a flat, unsquashed
-        actor-critic policy (PPO, A2C), else None (``predict``)."""
+        """``decide``'s fast path, chosen once: for a flat, unsquashed actor-critic policy (PPO, A2C) with a diagonal
+        Gaussian, its mean action in numpy (:class:`NumpyMeanAction`) when the network is plain linear layers and
+        tanh / ReLU, else the policy's ``get_distribution``; None for any other model (``predict``)."""
         import torch
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
         from stable_baselines3.common.policies import ActorCriticPolicy
 
         self._no_grad, self._as_tensor = torch.no_grad, torch.as_tensor
         policy = self.model.policy
-        fast = self._flatten and isinstance(policy, ActorCriticPolicy) and not policy.squash_output
-        return policy.get_distribution if fast else None
+        if not (self._flatten and isinstance(policy, ActorCriticPolicy) and not policy.squash_output):
+            return None
+        if isinstance(policy.action_dist, DiagGaussianDistribution):
+            mean = NumpyMeanAction.of(policy)
+            if mean is not None:
+                return mean
+        return lambda x: policy.get_distribution(x).mode()
 
     def decide(self, x: Any) -> np.ndarray:
         """The model's deterministic action for the model input ``x`` (float64, shape (6,)). A flat PPO / A2C
-        policy is asked for its distribution's mode directly (what ``predict`` returns, without its per-call
-        conversions: a third of a decision's time); any other model through ``predict``."""
+        policy's is its distribution's mode, computed directly (what ``predict`` returns, without its per-call
+        conversions; a plain MLP's in numpy, a tenth of torch's time for one observation); any other model's through
+        ``predict``."""
+        if isinstance(self._mode_of, NumpyMeanAction):
+            return self._mode_of(x).astype(np.float64).reshape(ur5.N_JOINTS)
         if self._mode_of is not None:
             with self._no_grad():
-                mode = self._mode_of(self._as_tensor(x).reshape(1, -1)).mode()
+                mode = self._mode_of(self._as_tensor(x).reshape(1, -1))
             return mode.numpy().astype(np.float64).reshape(ur5.N_JOINTS)
         action, _ = self.model.predict(x, deterministic=True)
         return np.asarray(action, dtype=np.float64).reshape(ur5.N_JOINTS)
