@@ -1,6 +1,7 @@
 # DAgger (Ross et al. 2011) from the privileged `clairvoyant` teacher (the planner's search against the true future)
 # into an MLP that sees the k nearest body parts (observe_parts): the student sees only the present, as a person does;
-# no field, planner or search at inference.
+# no field, planner or search at inference. Measured here, its learner did not learn to avoid (README, Training:
+# 11 of 18 held-out episodes collide after round 5, 13 untrained); kept to reproduce that and to build on.
 #   avnsi-gym train --config configs/train/dagger_clairvoyant.yaml --out train_out/dagger_clairvoyant
 algo: dagger
 policy: MlpPolicy
