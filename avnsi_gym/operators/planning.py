@@ -39,8 +39,8 @@ from avnsi_gym.robot import ur5
 from avnsi_gym.robot.capsules import (
     CAPSULE_RADIUS_M,
     SELF_CAPSULE_PAIRS,
-    _dot3,
     arm_capsules,
+    dot3,
     segment_closest_points,
 )
 
@@ -94,7 +94,7 @@ def capsule_clearance_m(
         for i0 in range(0, cand_n.size, _PAIR_BLOCK):
             bn, bs = cand_n[i0 : i0 + _PAIR_BLOCK], cand_s[i0 : i0 + _PAIR_BLOCK]
             rel, sg = m_obs[bs] - p0_k[bn], seg_k[bn]
-            along = np.clip(_dot3(rel, sg) / np.maximum(_dot3(sg, sg), 1e-18), 0.0, 1.0)
+            along = np.clip(dot3(rel, sg) / np.maximum(dot3(sg, sg), 1e-18), 0.0, 1.0)
             lower = np.linalg.norm(rel - along[:, None] * sg, axis=-1) - h_obs[bs] - r_k - radius_m
             near = lower < cap_m
             if near.any():

@@ -71,17 +71,17 @@ def posture_capsules(q: np.ndarray) -> np.ndarray:
     return out.reshape(2 * ur5.N_JOINTS, 2, 3)
 
 
-def _dot3(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def dot3(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """The dot products over the last axis (3) of broadcast arrays, summed in index order as ``(x * y).sum(-1)``
     does; on large arrays without numpy's reduction over a length-3 axis, which costs several times as much there
     (on small ones the reduction's two calls cost less than the five of the sum)."""
-    if x.size < _DOT3_SMALL and y.size < _DOT3_SMALL:
+    if x.size < DOT3_SMALL and y.size < DOT3_SMALL:
         return (x * y).sum(-1)
     return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
 
 
-#: arrays below this many elements take numpy's reduction in :func:`_dot3`
-_DOT3_SMALL = 3000
+#: arrays below this many elements take numpy's reduction in :func:`dot3`
+DOT3_SMALL = 3000
 
 
 def segment_closest_points(
@@ -94,8 +94,8 @@ def segment_closest_points(
     vectorised; degenerate segments (points) are handled.
     """
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e = _dot3(d1, d1), _dot3(d2, d2)
-    b, c, f = _dot3(d1, d2), _dot3(d1, r), _dot3(d2, r)
+    a, e = dot3(d1, d1), dot3(d2, d2)
+    b, c, f = dot3(d1, d2), dot3(d1, r), dot3(d2, r)
     eps = 1e-12
     mx, mn = np.maximum, np.minimum
     a_eps, e_eps = mx(a, eps), mx(e, eps)
