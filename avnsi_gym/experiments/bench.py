@@ -453,10 +453,10 @@ def _planner_coworker_search_s(n_directions: int, seed: int) -> Pair:
             obs, _, terminated, truncated, info = env.step(op.act(obs, info))
             if terminated or truncated:
                 raise RuntimeError(f"the planner made {op.plans_made} plans in the bench's episode, fewer than 3")
-        q, moving = np.asarray(info["q"], dtype=float), op._moving()  # the posture and parts of that plan
+        q, moving = np.asarray(info["q"], dtype=float), op.moving_obstacles()  # that plan's posture, parts
         clock = _Clock()
         with clock:
-            op._replan(q, moving)
+            op.replan(q, moving)
         return clock.per(1, 1.0)
     finally:
         env.close()

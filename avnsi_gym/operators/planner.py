@@ -84,7 +84,8 @@ class PlannerOperator:
         self.plans_made = 0
         self.plans_failed = 0
 
-    def _moving(self) -> list[tuple[Any, np.ndarray]]:
+    def moving_obstacles(self) -> list[tuple[Any, np.ndarray]]:
+        """The obstacles moving now, each with its present velocity [m/s]."""
         t = self.env.t_s
         out = []
         for o in self.env.obstacles:
@@ -102,7 +103,8 @@ class PlannerOperator:
         horizon = min(cfg.horizon_s, cfg.horizon_travel_m / fastest)
         return max(cfg.step_s, cfg.step_s * np.floor(horizon / cfg.step_s + 1e-9))
 
-    def _replan(self, q: np.ndarray, moving: list[tuple[Any, np.ndarray]]) -> None:
+    def replan(self, q: np.ndarray, moving: list[tuple[Any, np.ndarray]]) -> None:
+        """A new :attr:`plan` from ``q`` against the ``moving`` obstacles, each extrapolated at its present velocity."""
         cfg, env = self.config, self.env
         t_rel = np.arange(int(round(self.horizon_s(moving) / cfg.sample_s)) + 1) * cfg.sample_s
         tracks = []
@@ -147,7 +149,7 @@ class PlannerOperator:
     def intent_rad_s(self, info: dict[str, Any]) -> np.ndarray:
         """The intent [rad/s]: tracking the plan while one is active, else the field's."""
         q = np.asarray(info["q"], dtype=float)
-        moving = self._moving() if self.env.config.task == "setpoint" else []
+        moving = self.moving_obstacles() if self.env.config.task == "setpoint" else []
         if not moving:
             self.plan, self._key = None, None
             return self.fallback.intent_rad_s(info)
@@ -155,7 +157,7 @@ class PlannerOperator:
         if self._needs_plan(key):
             self._key, self._planned_at_s = key, self.env.t_s
             self.fallback.update_nominal(info)  # the plan ends near the field's nominal posture
-            self._replan(q, moving)
+            self.replan(q, moving)
         if self.plan is None or self.plan.reference(self.env.t_s)[2]:
             return self.fallback.intent_rad_s(info)
         return self.track_plan(q, info)
