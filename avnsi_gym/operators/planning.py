@@ -60,8 +60,42 @@ def segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndar
     return np.linalg.norm(c1 - c2, axis=-1)
 
 
+@dataclass(frozen=True)
+class ArmBounds:
+    """What :func:`capsule_clearance_m` culls with on the arm's side, per arm capsule k (arrays contiguous, (N, 3)
+    unless said): the axis start and vector, the axis midpoint, its squared norm (N,), and the longest half-axis
+    over the postures [m]. One search computes them once for all its obstacles and samples."""
+
+    ends: np.ndarray  #: (N, 12, 2, 3), the capsules' axis ends
+    start: tuple[np.ndarray, ...]
+    axis: tuple[np.ndarray, ...]
+    middle: tuple[np.ndarray, ...]
+    middle_sq: tuple[np.ndarray, ...]
+    half_max_m: tuple[float, ...]
+
+    @classmethod
+    def of(cls, segs: np.ndarray) -> ArmBounds:
+        p0, seg = segs[:, :, 0], segs[:, :, 1] - segs[:, :, 0]
+        mid, half = p0 + 0.5 * seg, 0.5 * np.sqrt(np.einsum("nkj,nkj->nk", seg, seg))
+        ks = range(segs.shape[1])
+        middle = tuple(np.ascontiguousarray(mid[:, k]) for k in ks)
+        return cls(
+            segs,
+            tuple(np.ascontiguousarray(p0[:, k]) for k in ks),
+            tuple(np.ascontiguousarray(seg[:, k]) for k in ks),
+            middle,
+            tuple(np.einsum("nj,nj->n", m, m) for m in middle),
+            tuple(float(half[:, k].max()) for k in ks),
+        )
+
+
 def capsule_clearance_m(
-    segs: np.ndarray, a: np.ndarray, b: np.ndarray, radius_m: float, cap_m: float | None = None
+    segs: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    radius_m: float,
+    cap_m: float | None = None,
+    arm: ArmBounds | None = None,
 ) -> np.ndarray:
     """Per posture and obstacle sample, the arm's clearance [m] to a capsule obstacle (axis a-b, radius).
 
@@ -69,13 +103,13 @@ def capsule_clearance_m(
     times. Returns (N, S): the minimum over the 12 arm capsules of the surface distance (negative: overlap).
     With ``cap_m``, clearances above it may be reported as ``cap_m``: only the capsule pairs whose bounding
     spheres come within ``cap_m`` are measured exactly (most of a long horizon is far from most of the arm).
+    ``arm``: :class:`ArmBounds` of ``segs`` computed before (else here).
     """
     if cap_m is None:
         d = segment_distance(segs[:, None, :, 0], segs[:, None, :, 1], a[None, :, None], b[None, :, None])
         return (d - CAPSULE_RADIUS_M - radius_m).min(axis=2)
+    arm = ArmBounds.of(segs) if arm is None else arm
     n, n_s = segs.shape[0], a.shape[0]
-    p0, seg = segs[:, :, 0], segs[:, :, 1] - segs[:, :, 0]
-    m_arm, h_arm = p0 + 0.5 * seg, 0.5 * np.sqrt(np.einsum("nkj,nkj->nk", seg, seg))
     m_obs, h_obs = 0.5 * (a + b), 0.5 * np.linalg.norm(b - a, axis=-1)
     out = np.full((n, n_s), float(cap_m))
     sq_obs = np.einsum("sj,sj->s", m_obs, m_obs)
@@ -83,10 +117,9 @@ def capsule_clearance_m(
         # first the capsule's bounding sphere against each obstacle sample's, as one matrix product:
         # |m_arm - m_obs|^2 = |m_arm|^2 + |m_obs|^2 - 2 m_arm . m_obs, cut at the sum of both half-axes, both radii and
         # the cap (with 1e-6 m to spare for the expansion's rounding); most pairs end here
-        m, r_k = np.ascontiguousarray(m_arm[:, k]), float(CAPSULE_RADIUS_M[k])
-        p0_k, seg_k, ends_k = np.ascontiguousarray(p0[:, k]), np.ascontiguousarray(seg[:, k]), segs[:, k]
-        reach = float(h_arm[:, k].max()) + r_k + h_obs + radius_m + cap_m + 1e-6  # (S,)
-        d2 = np.einsum("nj,nj->n", m, m)[:, None] + sq_obs[None] - 2.0 * (m @ m_obs.T)
+        r_k, p0_k, seg_k = float(CAPSULE_RADIUS_M[k]), arm.start[k], arm.axis[k]
+        reach = arm.half_max_m[k] + r_k + h_obs + radius_m + cap_m + 1e-6  # (S,)
+        d2 = arm.middle_sq[k][:, None] + sq_obs[None] - 2.0 * (arm.middle[k] @ m_obs.T)
         cand_n, cand_s = np.nonzero(d2 < reach[None] ** 2)
         # then, block by block (arrays that stay in cache cost a third of whole ones), a lower bound on the surface
         # distance of the pairs left: the distance from the obstacle's axis midpoint to the capsule's axis, less half
@@ -99,7 +132,7 @@ def capsule_clearance_m(
             near = lower < cap_m
             if near.any():
                 nn, ss = bn[near], bs[near]
-                ends = ends_k[nn]
+                ends = arm.ends[nn, k]
                 d = segment_distance(ends[:, 0], ends[:, 1], a[ss], b[ss]) - r_k - radius_m
                 np.minimum.at(out, (nn, ss), np.minimum(d, cap_m))
     return out
@@ -255,6 +288,7 @@ def _step_clearances(segs: np.ndarray, tracks: list[CapsuleTrack], per: int, n_s
     n, n_samples = len(segs), tracks[0].a_m.shape[0]
     C = np.full((n, n_samples), np.inf)
     chunk = max(1, 200_000 // max(n, 1))
+    arm = ArmBounds.of(segs)  # the arm's side of the culling, once for every track and chunk
     for tr in tracks:
         # an obstacle that holds still between samples (a person between moves) is measured once per pose
         new_pose = np.r_[True, np.any(tr.a_m[1:] != tr.a_m[:-1], axis=1) | np.any(tr.b_m[1:] != tr.b_m[:-1], axis=1)]
@@ -262,7 +296,7 @@ def _step_clearances(segs: np.ndarray, tracks: list[CapsuleTrack], per: int, n_s
         clear = np.empty((n, len(poses)))
         for s0 in range(0, len(poses), chunk):
             sl = poses[s0 : s0 + chunk]
-            clear[:, s0 : s0 + len(sl)] = capsule_clearance_m(segs, tr.a_m[sl], tr.b_m[sl], tr.radius_m, cap_m=cap_m)
+            clear[:, s0 : s0 + len(sl)] = capsule_clearance_m(segs, tr.a_m[sl], tr.b_m[sl], tr.radius_m, cap_m, arm)
         np.minimum(C, clear[:, pose_of], out=C)
     # between two samples an obstacle moves at most half its sample spacing closer to any point
     slack = max(0.5 * float(np.linalg.norm(np.diff(0.5 * (tr.a_m + tr.b_m), axis=0), axis=1).max()) for tr in tracks)

@@ -178,8 +178,6 @@ class NumpyMeanAction:
     head) in float32 numpy, from the policy's weights copied once: for one observation at a time it costs a tenth
     of torch's call, and agrees with it to float32 rounding (about 1e-7)."""
 
-    _ACTIVATIONS = {"Tanh": np.tanh, "ReLU": lambda h: np.maximum(h, 0.0)}
-
     def __init__(self, layers: list[tuple[np.ndarray, np.ndarray, Any]]):
         self.layers = layers  #: (weight (in, out), bias, activation or None) per layer
 
@@ -189,18 +187,17 @@ class NumpyMeanAction:
         import torch
         from stable_baselines3.common.torch_layers import FlattenExtractor
 
+        activations = {torch.nn.Tanh: np.tanh, torch.nn.ReLU: lambda h: np.maximum(h, 0.0)}
         extractor = getattr(policy, "pi_features_extractor", policy.features_extractor)
         if not isinstance(extractor, FlattenExtractor):
             return None
-        modules = [*policy.mlp_extractor.policy_net, policy.action_net]
         layers: list[tuple[np.ndarray, np.ndarray, Any]] = []
-        for m in modules:
+        for m in [*policy.mlp_extractor.policy_net, policy.action_net]:
             if isinstance(m, torch.nn.Linear) and m.bias is not None:
                 w, b = m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy()
                 layers.append((w.astype(np.float32), b.astype(np.float32), None))
-            elif type(m).__name__ in cls._ACTIVATIONS and layers and layers[-1][2] is None:
-                w, b, _ = layers[-1]
-                layers[-1] = (w, b, cls._ACTIVATIONS[type(m).__name__])
+            elif type(m) in activations and layers and layers[-1][2] is None:
+                layers[-1] = (*layers[-1][:2], activations[type(m)])
             else:
                 return None
         return cls(layers) if layers and layers[-1][2] is None else None
@@ -327,34 +324,34 @@ class PolicyOperator:
         return self.normalizer(x) if self.normalizer is not None else x
 
     def _distribution_of(self) -> Any:
-        """``decide``'s fast path, chosen once: for a flat, unsquashed actor-critic policy (PPO, A2C) with a diagonal
-        Gaussian, its mean action in numpy (:class:`NumpyMeanAction`) when the network is plain linear layers and
-        tanh / ReLU, else the policy's ``get_distribution``; None for any other model (``predict``)."""
+        """``decide``'s fast path, chosen once: for a flat, unsquashed actor-critic policy (PPO, A2C), a function from
+        the model input to its distribution's mode (numpy): :class:`NumpyMeanAction` for a diagonal Gaussian on a
+        plain tanh / ReLU MLP, else the policy's ``get_distribution`` under ``torch.no_grad``; None for any other
+        model (``predict``)."""
         import torch
         from stable_baselines3.common.distributions import DiagGaussianDistribution
         from stable_baselines3.common.policies import ActorCriticPolicy
 
-        self._no_grad, self._as_tensor = torch.no_grad, torch.as_tensor
         policy = self.model.policy
         if not (self._flatten and isinstance(policy, ActorCriticPolicy) and not policy.squash_output):
             return None
-        if isinstance(policy.action_dist, DiagGaussianDistribution):
-            mean = NumpyMeanAction.of(policy)
-            if mean is not None:
-                return mean
-        return lambda x: policy.get_distribution(x).mode()
+        mean = NumpyMeanAction.of(policy) if isinstance(policy.action_dist, DiagGaussianDistribution) else None
+        if mean is not None:
+            return mean
+
+        def mode(x: Any) -> np.ndarray:
+            with torch.no_grad():
+                return policy.get_distribution(torch.as_tensor(x).reshape(1, -1)).mode().numpy()
+
+        return mode
 
     def decide(self, x: Any) -> np.ndarray:
         """The model's deterministic action for the model input ``x`` (float64, shape (6,)). A flat PPO / A2C
         policy's is its distribution's mode, computed directly (what ``predict`` returns, without its per-call
         conversions; a plain MLP's in numpy, a tenth of torch's time for one observation); any other model's through
         ``predict``."""
-        if isinstance(self._mode_of, NumpyMeanAction):
-            return self._mode_of(x).astype(np.float64).reshape(ur5.N_JOINTS)
         if self._mode_of is not None:
-            with self._no_grad():
-                mode = self._mode_of(self._as_tensor(x).reshape(1, -1))
-            return mode.numpy().astype(np.float64).reshape(ur5.N_JOINTS)
+            return np.asarray(self._mode_of(x), dtype=np.float64).reshape(ur5.N_JOINTS)
         action, _ = self.model.predict(x, deterministic=True)
         return np.asarray(action, dtype=np.float64).reshape(ur5.N_JOINTS)
 

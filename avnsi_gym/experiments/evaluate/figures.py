@@ -79,7 +79,13 @@ def _short(y: float) -> str:
 
 
 def _bars(
-    ax: Any, xs: list[float], stats: list[MetricSummary], width: float, color: str, label: str | None, fmt: str = ""
+    ax: Any,
+    xs: list[float],
+    stats: list[MetricSummary],
+    width: float,
+    color: str,
+    label: str | None,
+    fmt: str | None = None,
 ) -> None:
     """Bars of the summaries with their intervals, each annotated with its value (one without a value is left
     out)."""
@@ -92,14 +98,8 @@ def _bars(
     err = [[y - lo for y, (lo, _) in zip(ys, cis, strict=True)], [hi - y for y, (_, hi) in zip(ys, cis, strict=True)]]
     ax.bar(xs_, ys, width, yerr=err, capsize=3, color=color, label=label)
     for x, y in zip(xs_, ys, strict=True):
-        ax.annotate(
-            f"{y:{fmt}}" if fmt else _short(y),
-            (x, y),
-            xytext=(0, 2),
-            textcoords="offset points",
-            ha="center",
-            fontsize=7,
-        )
+        text = _short(y) if fmt is None else f"{y:{fmt}}"
+        ax.annotate(text, (x, y), xytext=(0, 2), textcoords="offset points", ha="center", fontsize=7)
 
 
 def collision_rate_figure(path: Path, rows: Sequence[SummaryRow], series: list[Series]) -> Path:
