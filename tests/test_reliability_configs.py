@@ -224,6 +224,11 @@ def good_override(draw):
         )
     if leaf.key == "n_k":
         value = draw(st.sampled_from([9, 15]))
+    # validate() orders these two (near_person_m <= ssm_query_radius_m): each is drawn within the other's default
+    if cls is SafetyConfig and leaf.key == "ssm_query_radius_m":
+        value = draw(st.floats(SafetyConfig().near_person_m, hi, allow_nan=False))
+    if cls is SafetyConfig and leaf.key == "near_person_m":
+        value = draw(st.floats(lo, SafetyConfig().ssm_query_radius_m, allow_nan=False))
     return cls, leaf, value
 
 
