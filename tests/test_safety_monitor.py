@@ -132,7 +132,8 @@ def test_episode_summary_counts_contact_events_and_time_below_margin(monitor):
 
 def test_summary_times_the_first_convergence_and_the_task_error_while_a_person_is_near(monitor):
     """Ticks 1..6 at 1/30 s: separations 1.0, 0.4, 0.3, nobody, 0.49, 0.5 m (near: below 0.5 m) and task errors
-    20, 8, 4, 6, 2, 1 px: first below 5 px on tick 3; near on ticks 2, 3, 5 (0.5 m itself is not near)."""
+    20, 8, 4, 6, 2, 1 px: first below 5 px on tick 3 (after it: 4, 6, 2, 1 px); near on ticks 2, 3, 5 (0.5 m itself
+    is not near)."""
     d = np.zeros(6)
     for sep, err in ((1.0, 20.0), (0.4, 8.0), (0.3, 4.0), (None, 6.0), (0.49, 2.0), (0.5, 1.0)):
         person = None if sep is None else _person(sep, [0.0, 0.0, 0.0])
@@ -140,6 +141,9 @@ def test_summary_times_the_first_convergence_and_the_task_error_while_a_person_i
         monitor.record(s, task_error_px=err, null_space_leak=0.0, d_rad_s=d, q=Q, feature_visible=True)
     summary = monitor.summary()
     assert summary["converged"] is True and summary["first_convergence_s"] == pytest.approx(3 / 30)
+    assert summary["task_error_rms_after_convergence_px"] == pytest.approx(np.sqrt((4**2 + 6**2 + 2**2 + 1**2) / 4))
+    assert summary["task_error_max_after_convergence_px"] == 6.0  # the 6 px after the first convergence counts
+    assert summary["task_error_rms_px"] > summary["task_error_rms_after_convergence_px"]  # the 20 px start is out
     assert summary["near_person_s"] == pytest.approx(3 / 30)
     assert summary["task_error_rms_near_person_px"] == pytest.approx(np.sqrt((8**2 + 4**2 + 2**2) / 3))
 
@@ -148,9 +152,12 @@ def test_summary_times_the_first_convergence_and_the_task_error_while_a_person_i
     monitor.record(s, task_error_px=30.0, null_space_leak=0.0, d_rad_s=d, q=Q, feature_visible=True)
     summary = monitor.summary()
     assert summary["converged"] is False and summary["first_convergence_s"] is None
+    assert summary["task_error_rms_after_convergence_px"] is None
+    assert summary["task_error_max_after_convergence_px"] is None
     assert summary["near_person_s"] == 0.0 and summary["task_error_rms_near_person_px"] is None
     empty = SafetyMonitor(SafetyConfig(), 1 / 30, LINK_IDS).summary()  # no tick: nothing converged
     assert empty["converged"] is False and empty["first_convergence_s"] is None
+    assert empty["task_error_rms_after_convergence_px"] is None and empty["task_error_max_after_convergence_px"] is None
 
 
 def test_near_person_distance_is_configurable_within_the_query_radius():

@@ -377,12 +377,14 @@ class SafetyMonitor:
         """The episode summary (``info["episode_safety"]``).
 
         The vision task's cost of a safety shield: ``first_convergence_s``, the time of the first tick whose task
-        error is below ``converged_px`` (None: never; ``converged`` says whether it was), and, over the ticks a
-        person was near (separation below the safety config's ``near_person_m``), their time ``near_person_s`` and
-        the task error's RMS ``task_error_rms_near_person_px`` (None: nobody came near)."""
+        error is below ``converged_px`` (None: never; ``converged`` says whether it was), the task error's RMS and
+        maximum from that tick on (``task_error_rms_after_convergence_px``, ``task_error_max_after_convergence_px``;
+        None if it never converged), and, over the ticks a person was near (separation below the safety config's
+        ``near_person_m``), their time ``near_person_s`` and the task error's RMS ``task_error_rms_near_person_px``
+        (None: nobody came near)."""
         e = np.asarray(self._errors) if self._errors else np.zeros(1)
-        below = np.flatnonzero(e < converged_px)
-        after = e[below[0] :] if below.size else np.array([np.nan])
+        below = np.flatnonzero(e < converged_px) if self._errors else np.zeros(0, dtype=int)
+        after = e[below[0] :] if below.size else None
         near = np.asarray(self._near_errors)
         return {
             "steps": self._n,
@@ -398,9 +400,10 @@ class SafetyMonitor:
             "max_pfl_speed_ratio": self._max_pfl_ratio,
             "task_error_rms_px": float(np.sqrt(np.mean(e**2))),
             "task_error_max_px": float(e.max()),
-            "task_error_max_after_convergence_px": float(np.max(after)) if below.size else None,
-            "converged": bool(below.size) and bool(self._errors),
-            "first_convergence_s": float((below[0] + 1) * self.dt_s) if below.size and self._errors else None,
+            "task_error_max_after_convergence_px": None if after is None else float(np.max(after)),
+            "task_error_rms_after_convergence_px": None if after is None else float(np.sqrt(np.mean(after**2))),
+            "converged": after is not None,
+            "first_convergence_s": None if after is None else float((below[0] + 1) * self.dt_s),
             "near_person_s": near.size * self.dt_s,
             "task_error_rms_near_person_px": float(np.sqrt(np.mean(near**2))) if near.size else None,
             "max_null_space_leak_m_s": self._max_leak,

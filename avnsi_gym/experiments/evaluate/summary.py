@@ -49,6 +49,9 @@ METRICS: dict[str, Metric] = {
     "ssm_violation_time_s": Metric("ssm_violation_time_s", float, "SSM violation time [s]"),
     "max_pfl_speed_ratio": Metric("max_pfl_speed_ratio", float, "max PFL speed ratio"),
     "task_error_rms_px": Metric("task_error_rms_px", float, "task error RMS [px]"),
+    "task_error_rms_after_convergence_px": Metric(
+        "task_error_rms_after_convergence_px", float, "task error RMS after first convergence [px]", counted=True
+    ),
     "effort": Metric("effort_rad", float, "intent effort [rad]"),
     "joint_travel_rad": Metric("joint_travel_rad", float, "joint travel [rad]"),
 }
@@ -332,7 +335,9 @@ def summary_md(
         "interval] (k/n episodes); a pooled row pools the counts. Collision rate: episodes with at least one "
         "collision (collision_count > 0); unsafe-contact rate: episodes with a contact faster than the body "
         "region's ISO/TS 15066 permissible contact speed (max PFL speed ratio > 1). Every other cell: mean over "
-        f"the episodes [{CI_LEVEL:.0%} bootstrap CI of the mean, BCa, {CI_RESAMPLES} resamples, fixed seed].\n",
+        f"the episodes [{CI_LEVEL:.0%} bootstrap CI of the mean, BCa, {CI_RESAMPLES} resamples, fixed seed]; "
+        "`task error RMS after first convergence` (from the first tick below 5 px on) over the episodes that "
+        "converged (summary.csv's `_n`).\n",
         labels_note(oracle or {}, cache),
         *([shield_note()] if rows and rows[0].shield_axis else []),
         format_table(rows),
