@@ -78,6 +78,9 @@ def test_ctrl_c_says_in_one_line_what_was_kept_and_how_to_resume(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # Ctrl-C as a terminal delivers it: a test run started in the background (`cmd &`) has SIGINT ignored, and
+        # a Python started with it ignored never raises KeyboardInterrupt
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 120
     while not (out / "episodes.csv").exists() and time.monotonic() < deadline and proc.poll() is None:
