@@ -383,7 +383,7 @@ class SafetyMonitor:
         ``near_person_m``), their time ``near_person_s`` and the task error's RMS ``task_error_rms_near_person_px``
         (None: nobody came near)."""
         e = np.asarray(self._errors) if self._errors else np.zeros(1)
-        below = np.flatnonzero(e < converged_px) if self._errors else np.zeros(0, dtype=int)
+        below = np.flatnonzero(np.asarray(self._errors, dtype=float) < converged_px)  # empty without a tick
         after = e[below[0] :] if below.size else None
         near = np.asarray(self._near_errors)
         return {
