@@ -382,8 +382,9 @@ class SafetyMonitor:
         None if it never converged), and, over the ticks a person was near (separation below the safety config's
         ``near_person_m``), their time ``near_person_s`` and the task error's RMS ``task_error_rms_near_person_px``
         (None: nobody came near)."""
-        e = np.asarray(self._errors) if self._errors else np.zeros(1)
-        below = np.flatnonzero(np.asarray(self._errors, dtype=float) < converged_px)  # empty without a tick
+        errors = np.asarray(self._errors, dtype=float)
+        e = errors if errors.size else np.zeros(1)
+        below = np.flatnonzero(errors < converged_px)  # empty without a tick
         after = e[below[0] :] if below.size else None
         near = np.asarray(self._near_errors)
         return {
