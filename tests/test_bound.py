@@ -90,7 +90,9 @@ def test_a_moving_obstacle_through_the_converged_arm_gets_a_label(tmp_path):
     assert label["none_collided"] and label["assessed"] and 2.5 < label["first_contact_s"] < 8.0
     assert isinstance(label["avoidable"], bool) and label["r_drift_m"] < 0.01
     assert label["oracle_margin_m"] is None or label["oracle_margin_m"] in FAST.margins_m
-    assert label["avoidable"] == (label["oracle_margin_m"] is not None and label["oracle_margin_m"] >= 0)
+    # avoidable: a path whose joint-space interpolation the env's own geometry finds clear at every tick
+    assert label["avoidable"] == (label["path_sim_clearance_m"] is not None and label["path_sim_clearance_m"] >= 0)
+    assert (label["geometry"] in ("capsule", "pybullet")) == (label["path_sim_clearance_m"] is not None)
     assert label["speed_limit_rad_s"] == pytest.approx(6**0.5 * 0.5)  # sqrt(6) d_max / c_d
     assert label["seed"] == episode_seed(0, _unit(path).seed_key, 0)
     (s,) = r["summary"]
@@ -112,6 +114,7 @@ def test_an_obstacle_on_the_flange_point_is_not_avoidable(make_env):
     label = label_episode(env, seed, FAST)
     assert label["none_collided"] and label["assessed"] and label["first_contact_s"] > 2.5
     assert label["avoidable"] is False and label["oracle_margin_m"] is None
+    assert label["geometry"] is None and label["path_sim_clearance_m"] is None  # not even with PyBullet's geometry
 
 
 def test_a_contact_before_start_s_is_not_assessed(tmp_path):
@@ -208,9 +211,9 @@ def test_the_cache_refuses_a_file_of_other_settings_and_a_bad_label(tmp_path):
     cache = LabelCache(tmp_path / "cache")
     identity = label_identity(unit, 1, FAST)
     key = key_of(identity)
-    label = {"none_collided": False, "first_contact_s": None, "assessed": True, "avoidable": True,
-             "oracle_margin_m": None, "path_clearance_m": None, "r_drift_m": None, "speed_limit_rad_s": 1.2,
-             "time_s": 0.5}  # fmt: skip
+    label = {"none_collided": False, "first_contact_s": None, "assessed": True, "avoidable": True, "geometry": None,
+             "oracle_margin_m": None, "path_clearance_m": None, "path_sim_clearance_m": None, "r_drift_m": None,
+             "speed_limit_rad_s": 1.2, "time_s": 0.5}  # fmt: skip
     cache.put(key, identity, label)
     assert cache.get(key, identity) == label
     with pytest.warns(BoundCacheWarning, match="other settings"):
@@ -234,7 +237,10 @@ def test_bad_input_is_a_clear_error(tmp_path, capsys):
             run_bound(*args, cache_dir=tmp_path, progress=False)
     with pytest.raises(ValueError, match="start_s"):
         run_bound(["clutter"], 1, 0, settings=BoundSettings(start_s=100.0), cache_dir=tmp_path, progress=False)
-    for bad in (dict(start_s=-1.0), dict(step_s=0.25), dict(n_directions=0), dict(margins_m=(0.0, 0.1))):
+    with pytest.raises(ValueError, match="whole multiple of the env's control tick"):  # 0.25 s is 7.5 ticks of 30 Hz
+        run_bound(["clutter"], 1, 0, settings=BoundSettings(step_s=0.25), cache_dir=tmp_path, progress=False)
+    for bad in (dict(start_s=-1.0), dict(step_s=0.25, sample_s=0.1), dict(sample_s=0.0), dict(n_directions=0),
+                dict(margins_m=(0.0, 0.1)), dict(exact_geometry=1)):  # fmt: skip
         with pytest.raises(ValueError):
             BoundSettings(**bad)
     for argv, words in (

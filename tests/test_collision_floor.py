@@ -1,4 +1,4 @@
-"""tools/collision_floor.py: its IK, Newton projection and per-tick posture search (no full episodes)."""
+"""tools/collision_floor.py: its IK, Newton projection, replayed poses and per-tick posture search."""
 
 from __future__ import annotations
 
@@ -101,6 +101,19 @@ def test_checker_matches_world_clearance(floor, checker, rng):
 
 
 SMALL = {"grid": 200, "dense_grid": 0, "n_random": 50, "n_refine": 2}
+
+
+def test_replayed_ticks_rebuild_the_envs_clearance_of_a_turning_coworker(floor, checker, make_env):
+    """The checker, given a replayed tick's obstacle poses, measures the env's own clearance at that tick: also for
+    a co-worker whose segments turn as they move (their orientations are replayed, not only their positions)."""
+    env = make_env(scenario="coworker_reach", scenario_split="heldout", sim_mode="kinematic")
+    rec = floor.replay_none(env, 12)
+    checker.set_obstacles(rec["specs"])
+    near = np.flatnonzero(rec["clr"] < floor.QUERY_RADIUS_M)
+    assert near.size and np.ptp(rec["obs_orn"][near], axis=0).max() > 0.05  # some segment turns over these ticks
+    for k in near[:: max(1, near.size // 15)]:
+        checker.place(rec["obs_pos"][k], rec["obs_orn"][k])
+        assert checker.clearance(rec["q"][k])[0] == pytest.approx(rec["clr"][k], abs=1e-9)
 
 
 def test_search_tick_capsule_on_r_is_blocked(floor, checker, rng):

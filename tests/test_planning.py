@@ -170,6 +170,39 @@ def test_plan_returns_none_when_the_obstacle_covers_r():
     assert plan_null_space_path(Q_START, r, 0.0, [on_r], 0.1, v_max_rad_s=0.5, n_directions=200) is None
 
 
+def test_an_exact_clearance_opens_a_path_through_only_the_entries_the_capsules_block():
+    """The capsule model says a ball on r touches every posture; a (here made-up) exact clearance is asked about
+    exactly the blocked (posture, sample) entries, and where it says they are clear the path exists."""
+    r = ur5.fk_dh(Q_START)
+    t_rel = np.arange(21) * 0.1
+    on_r = CapsuleTrack.extrapolated(r, np.zeros(3), np.zeros(3), 0.2, t_rel)
+    asked = []
+
+    def clear_everywhere(track, q_rad, sample):
+        asked.append((track, q_rad.copy(), sample.copy()))
+        return np.full(len(q_rad), 0.5)
+
+    plan = plan_null_space_path(Q_START, r, 0.0, [on_r], 0.1, v_max_rad_s=0.5, n_directions=200, margins_m=(0.0,),
+                                exact_clearance_m=clear_everywhere)  # fmt: skip
+    assert plan is not None and plan.margin_m == 0.0
+    ((track, q_asked, sample),) = asked  # one call per track; the ball holds still: its one pose (sample 0) only
+    assert track == 0 and set(sample.tolist()) == {0}
+    capsule = capsule_clearance_m(arm_capsules(q_asked), on_r.a_m[:1], on_r.b_m[:1], on_r.radius_m)[:, 0]
+    assert (capsule < 0.0).all()  # only entries below the margin (no motion slack: the ball is still)
+
+
+def test_without_motion_slack_only_the_sample_times_count():
+    """A ball that jumps 1 m between samples, always far from the arm: with the slack for motion between samples
+    (half a jump) no posture keeps a margin; at samples that are the only times that count, every margin holds."""
+    r = ur5.fk_dh(Q_START)
+    far = np.array([[1.5, 1.5, 1.5], [1.5, 0.5, 1.5]])[np.arange(21) % 2]
+    ball = CapsuleTrack(far, far.copy(), 0.05)
+    kw = {"v_max_rad_s": 0.5, "n_directions": 200, "margins_m": (0.06, 0.0)}
+    assert plan_null_space_path(Q_START, r, 0.0, [ball], 0.1, **kw) is None
+    plan = plan_null_space_path(Q_START, r, 0.0, [ball], 0.1, **kw, motion_slack=False)
+    assert plan is not None and plan.margin_m == 0.06
+
+
 def test_plan_rejects_bad_input():
     r = ur5.fk_dh(Q_START)
     tr = _sweep(np.arange(11) * 0.1, np.array([3.0, 3.0, 3.0]), np.zeros(3))

@@ -134,10 +134,15 @@ class PostureChecker:
         self.specs = list(specs)
         self.bodies = [self.world.add_obstacle_spec(s) for s in self.specs]
 
-    def place(self, positions_m: np.ndarray) -> None:
-        """Move obstacle i to ``positions_m[i]`` (orientation unchanged)."""
-        for body, p in zip(self.bodies, positions_m, strict=True):
-            self.world.move_obstacle(body, p)
+    def place(self, positions_m: np.ndarray, orientations_xyzw: np.ndarray | None = None) -> None:
+        """Move obstacle i to ``positions_m[i]``, turned to ``orientations_xyzw[i]`` if given (a co-worker's
+        segments turn as they move; without it the orientation is unchanged)."""
+        if orientations_xyzw is None:
+            for body, p in zip(self.bodies, positions_m, strict=True):
+                self.world.move_obstacle(body, p)
+            return
+        for body, p, orn in zip(self.bodies, positions_m, orientations_xyzw, strict=True):
+            self.world.set_obstacle_pose(body, p, orn, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
     def segments(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Axis segment of each obstacle at its current pose (capsule, cylinder: along its z-axis; else its centre)."""
@@ -302,7 +307,7 @@ def search_tick(
 
 
 def replay_none(env: gym.Env, seed: int) -> dict[str, Any]:
-    """Run the `none` operator for one episode; per tick (after each step) t, q, r, obstacle positions, the env's
+    """Run the `none` operator for one episode; per tick (after each step) t, q, r, obstacle poses, the env's
     minimum clearance and collision flag, plus the obstacle specs and the episode safety summary."""
     u = env.unwrapped
     op = make_operator("none", env)
@@ -310,13 +315,15 @@ def replay_none(env: gym.Env, seed: int) -> dict[str, Any]:
     op.reset(seed)
     bodies = [o.body_id for o in u.obstacles]
     get_pose = u.world.client.getBasePositionAndOrientation
-    t, q, r, pos, clr, coll = [], [], [], [], [], []
+    t, q, r, pos, orn, clr, coll = [], [], [], [], [], [], []
     while True:
         obs, _, terminated, truncated, info = env.step(op.act(obs, info))
         t.append(info["t_s"])
         q.append(np.asarray(info["q"], dtype=float))
         r.append(u.world.marker_position_m())
-        pos.append([get_pose(b)[0] for b in bodies])
+        poses = [get_pose(b) for b in bodies]
+        pos.append([p for p, _ in poses])
+        orn.append([o for _, o in poses])
         clr.append(info["min_clearance_m"])
         coll.append(info["in_collision"])
         if terminated or truncated:
@@ -326,6 +333,7 @@ def replay_none(env: gym.Env, seed: int) -> dict[str, Any]:
         "q": np.asarray(q),
         "r": np.asarray(r),
         "obs_pos": np.asarray(pos, dtype=float).reshape(len(t), len(bodies), 3),
+        "obs_orn": np.asarray(orn, dtype=float).reshape(len(t), len(bodies), 4),
         "clr": np.asarray(clr),
         "coll": np.asarray(coll, dtype=bool),
         "specs": [o.spec for o in u.obstacles],
@@ -343,7 +351,7 @@ def floor_episode(checker: PostureChecker, rec: dict[str, Any], rng: np.random.G
     checker.set_obstacles(rec["specs"])
     worst = np.inf
     for k in ticks:
-        checker.place(rec["obs_pos"][k])
+        checker.place(rec["obs_pos"][k], rec["obs_orn"][k])
         s = search_tick(checker, rec["r"][k], rng, **search_kw)
         res["ticks_checked"] += 1
         if not s["free"]:

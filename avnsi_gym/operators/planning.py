@@ -28,7 +28,7 @@ waypoints are the samples at the step boundaries, joined linearly in joint space
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,6 +46,10 @@ from avnsi_gym.robot.capsules import (
 
 #: capsule pairs measured at a time by :func:`capsule_clearance_m`
 _PAIR_BLOCK = 16384
+
+#: ``(track, q_rad, sample) -> clearance_m``: the true clearance [m] (m,) of the postures ``q_rad`` (m, 6) to the
+#: obstacle of ``tracks[track]`` at its sample times ``sample`` (m,) (indices into the tracks' S samples)
+ExactClearance = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
 
 
 def wrap_rad(x: np.ndarray) -> np.ndarray:
@@ -229,6 +233,8 @@ def plan_null_space_path(
     goal_weight: float = 2.0,
     self_margin_m: float = 0.01,
     from_any_sample: bool = False,
+    exact_clearance_m: ExactClearance | None = None,
+    motion_slack: bool = True,
 ) -> NullSpacePlan | None:
     """The path of least joint travel that keeps the largest feasible margin from the obstacle ``tracks``.
 
@@ -238,12 +244,19 @@ def plan_null_space_path(
     Returns None when no path exists even at the smallest margin (the arm cannot keep clear over the horizon).
     ``from_any_sample``: the path may start at any manifold sample (not only ``q_now``): whether *some* posture
     of r at ``t_now_s`` leads to a path (for bounds on what any operator can do, whatever it did before).
+    ``exact_clearance_m``: the true clearance of postures to one track (:data:`ExactClearance`, e.g. the
+    simulator's own link geometry); it replaces the capsule model's wherever that is below the smallest margin
+    plus the motion slack (the only entries that can block a path at that margin). ``motion_slack``: False
+    when the sample times are the only ones that count (an oracle sampling at the env's ticks, where the env checks
+    for collision): no clearance is kept for the obstacles' motion between samples.
     """
     tic = time.perf_counter()
     q_now = np.asarray(q_now, dtype=float)
     per, n_steps = _check_tracks(tracks, sample_s, step_s)
     Q = self_motion_samples(r_m, q_now, n_directions, self_margin_m)
-    step_clear = _step_clearances(arm_capsules(Q), tracks, per, n_steps, cap_m=max(margins_m) + 0.05)
+    cap_m = max(margins_m) + 0.05
+    exact = None if exact_clearance_m is None else (exact_clearance_m, Q, min(margins_m))
+    step_clear = _step_clearances(arm_capsules(Q), tracks, per, n_steps, cap_m, exact, motion_slack)
     graph = _StepGraph.within_reach(Q, v_max_rad_s * step_s)
     found = _search(graph, step_clear, margins_m, from_any_sample)
     if found is None:
@@ -282,14 +295,28 @@ def _check_tracks(tracks: list[CapsuleTrack], sample_s: float, step_s: float) ->
     return per, n_steps
 
 
-def _step_clearances(segs: np.ndarray, tracks: list[CapsuleTrack], per: int, n_steps: int, cap_m: float) -> np.ndarray:
+def _step_clearances(
+    segs: np.ndarray,
+    tracks: list[CapsuleTrack],
+    per: int,
+    n_steps: int,
+    cap_m: float,
+    exact: tuple[ExactClearance, np.ndarray, float] | None = None,
+    motion_slack: bool = True,
+) -> np.ndarray:
     """(n, n_steps): each sample's least clearance to every track over each step, less the motion slack [m]
-    (clearances above ``cap_m`` need not be exact)."""
+    (clearances above ``cap_m`` need not be exact). ``exact``: (the true clearance, the samples' postures, the
+    smallest margin): the capsule clearances below that margin plus the slack are replaced by the true ones.
+    ``motion_slack``: False when the samples are the only times that count (the env's own ticks)."""
     n, n_samples = len(segs), tracks[0].a_m.shape[0]
     C = np.full((n, n_samples), np.inf)
     chunk = max(1, 200_000 // max(n, 1))
     arm = ArmBounds.of(segs)  # the arm's side of the culling, once for every track and chunk
-    for tr in tracks:
+    # between two samples an obstacle moves at most half its sample spacing closer to any point
+    slack = 0.0
+    if motion_slack:
+        slack = max(0.5 * float(np.linalg.norm(np.diff(0.5 * (t.a_m + t.b_m), axis=0), axis=1).max()) for t in tracks)
+    for index, tr in enumerate(tracks):
         # an obstacle that holds still between samples (a person between moves) is measured once per pose
         new_pose = np.r_[True, np.any(tr.a_m[1:] != tr.a_m[:-1], axis=1) | np.any(tr.b_m[1:] != tr.b_m[:-1], axis=1)]
         poses, pose_of = np.flatnonzero(new_pose), np.cumsum(new_pose) - 1
@@ -297,9 +324,12 @@ def _step_clearances(segs: np.ndarray, tracks: list[CapsuleTrack], per: int, n_s
         for s0 in range(0, len(poses), chunk):
             sl = poses[s0 : s0 + chunk]
             clear[:, s0 : s0 + len(sl)] = capsule_clearance_m(segs, tr.a_m[sl], tr.b_m[sl], tr.radius_m, cap_m, arm)
+        if exact is not None:
+            measure, Q, margin_m = exact
+            rows, cols = np.nonzero(clear < margin_m + slack)
+            if rows.size:
+                clear[rows, cols] = measure(index, Q[rows], poses[cols])
         np.minimum(C, clear[:, pose_of], out=C)
-    # between two samples an obstacle moves at most half its sample spacing closer to any point
-    slack = max(0.5 * float(np.linalg.norm(np.diff(0.5 * (tr.a_m + tr.b_m), axis=0), axis=1).max()) for tr in tracks)
     return np.stack([C[:, k * per : (k + 1) * per + 1].min(axis=1) for k in range(n_steps)], 1) - slack
 
 

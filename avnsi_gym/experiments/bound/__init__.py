@@ -10,8 +10,16 @@ operator did before) to the episode's end that keeps clear of the obstacles at t
 obstacle's ``capsule_m(t)`` at the sample times: the scripted or drawn motion is known in advance, and turning
 parts such as a co-worker's forearm are exact), with no joint faster than the speed limit. The search is the
 ``planner`` operator's (:func:`avnsi_gym.operators.planning.plan_null_space_path`: capsule arm model, 1500 flange
-axes, 0.5 s steps, obstacle samples every 0.1 s), on margins from 0.06 m down to -0.1 m; the largest met is the
-episode's ``oracle_margin_m``.
+axes, 0.5 s steps), on margins from 0.06 m down to -0.1 m; the largest met is the episode's ``oracle_margin_m``.
+The obstacles are sampled at the env's control ticks, the only times its collision rule (``min_clearance_m < 0``
+after a step) looks at, so no clearance is kept for their motion between samples.
+
+**The path is checked in the env's own geometry.** A path at margin >= 0 is replayed at every tick after
+``start_s`` (its joint-space interpolation, against PyBullet's closest points of the moving links, as the env
+measures ``min_clearance_m``): the episode is avoidable when that clearance stays >= 0 (``path_sim_clearance_m``).
+When the capsule model finds no such path (it is more conservative than PyBullet's cylinders by up to a housing
+radius), the search runs once more at margin 0 with PyBullet's clearance wherever the capsules overlap
+(``geometry``: ``"capsule"`` or ``"pybullet"``, whichever found the path; None: no path).
 
 **Speed limit.** The intent is bounded per joint, |d_i| <= d_max, and moves the arm by q_dot = N d / c_d with N an
 orthogonal projector, so |q_dot|_inf <= |N d|_2 <= |d|_2 <= sqrt(6) d_max / c_d: the default limit (1.22 rad/s for
@@ -19,15 +27,16 @@ the reach env) admits every motion an operator can command, and more. ``speed_fa
 
 **Labels** (per episode): ``none_collided``; ``first_contact_s`` of `none`; ``assessed`` (False when `none`'s first
 contact is before ``start_s``: the search cannot address it; such an episode is neither avoidable nor not);
-``avoidable`` (True when `none` does not collide or a path at margin >= 0 exists, None when not assessed);
-``oracle_margin_m`` (the best margin met, None when `none` does not collide or there is no path even at -0.1 m);
-``path_clearance_m``, ``r_drift_m`` (how far r moves after ``start_s``: the manifold searched is r's at the start),
+``avoidable`` (True when `none` does not collide or a checked path exists, None when not assessed); ``geometry``;
+``oracle_margin_m`` (the capsule model's best margin, None when `none` does not collide or there is no path even at
+-0.1 m); ``path_clearance_m`` (that path's, capsule model), ``path_sim_clearance_m`` (the avoiding path's, checked
+at every tick), ``r_drift_m`` (how far r moves after ``start_s``: the manifold searched is r's at the start),
 ``speed_limit_rad_s`` and ``time_s`` (the episode's wall time).
 
-**What it shows, and what not.** An avoidable episode has a path (up to the capsule model, never less conservative
-than PyBullet's cylinders, and the linear joint-space motion between waypoints). An episode without one is *not
-proven* unavoidable: the manifold and time are sampled, and the capsule model's clearance can be below the true
-one by up to a housing radius (about 0.05 m); the summary also lists the episodes without a path even with
+**What it shows, and what not.** An avoidable episode has a path that the env's own collision rule finds clear at
+every tick (r held at its ``start_s`` point; ``r_drift_m`` says how far the image task's r moves after it). An
+episode without one is *not proven* unavoidable: the manifold is sampled (1500 flange axes, waypoints every
+``step_s``, linear motion between them); the summary also lists the episodes without a path even with
 ``TOLERANCE_M`` (0.02 m) of overlap. The labels make the benchmark's regret: an operator's collision rate on the
 avoidable episodes, and the ``oracle`` row of ``evaluate``'s summary.
 

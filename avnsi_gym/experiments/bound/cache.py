@@ -24,7 +24,7 @@ from avnsi_gym.experiments.bound.search import BoundSettings
 from avnsi_gym.experiments.io import atomic_write_json, jsonable
 
 #: raise when a change of the search, the replay or the env makes cached labels stale
-BOUND_VERSION = 1
+BOUND_VERSION = 2
 #: the environment variable naming the cache folder (default ``~/.cache/avnsi-gym/bound``)
 CACHE_ENV = "AVNSI_GYM_CACHE"
 #: a label's fields and the types each may hold (None where it may be unknown)
@@ -33,8 +33,10 @@ LABEL_FIELDS: dict[str, tuple[type, ...]] = {
     "first_contact_s": (float, type(None)),
     "assessed": (bool,),
     "avoidable": (bool, type(None)),
+    "geometry": (str, type(None)),
     "oracle_margin_m": (float, type(None)),
     "path_clearance_m": (float, type(None)),
+    "path_sim_clearance_m": (float, type(None)),
     "r_drift_m": (float, type(None)),
     "speed_limit_rad_s": (float,),
     "time_s": (float,),

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from avnsi_gym.experiments.bound.cache import LabelCache, key_of, label_identity
-from avnsi_gym.experiments.bound.search import TOLERANCE_M, BoundSettings, label_episode
+from avnsi_gym.experiments.bound.search import TOLERANCE_M, BoundSettings, check_step, label_episode
 from avnsi_gym.experiments.evaluate.arguments import check_int
 from avnsi_gym.experiments.evaluate.grid import DEFAULT_ENV_ID, SPLIT_PREFIX, Groups, Unit, episode_seed
 from avnsi_gym.experiments.evaluate.grid import resolve_scenarios as resolve_units
@@ -29,8 +29,10 @@ CSV_COLUMNS = (
     "first_contact_s",
     "assessed",
     "avoidable",
+    "geometry",
     "oracle_margin_m",
     "path_clearance_m",
+    "path_sim_clearance_m",
     "r_drift_m",
     "speed_limit_rad_s",
     "time_s",
@@ -206,7 +208,8 @@ def bound_csv(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def check_start(units: Sequence[Unit], settings: BoundSettings) -> None:
-    """ValueError if ``start_s`` leaves less than one planning step of an env's episode."""
+    """ValueError if ``start_s`` leaves less than one planning step of an env's episode, or if the steps are not
+    whole multiples of the env's control tick (the default samples)."""
     import contextlib
 
     import gymnasium as gym
@@ -214,6 +217,8 @@ def check_start(units: Sequence[Unit], settings: BoundSettings) -> None:
     for env_id in sorted({u.env_id for u in units}):
         with contextlib.closing(gym.make(env_id)) as env:
             duration_s = env.spec.max_episode_steps * float(env.unwrapped.dt_s)
+            if settings.sample_s is None:
+                check_step(settings.step_s, float(env.unwrapped.dt_s), "the env's control tick")
         if settings.start_s + settings.step_s > duration_s:
             raise ValueError(
                 f"start_s ({settings.start_s} s) leaves less than one planning step ({settings.step_s} s) of the "
