@@ -8,6 +8,7 @@ from avnsi_gym.config import ConfigError
 from avnsi_gym.experiments.evaluate import DEFAULT_ENV_ID, episode_seed, resolve_scenarios
 from avnsi_gym.operators import make_operator
 from avnsi_gym.operators.planning import (
+    CAPSULE_EXCESS_M,
     CapsuleTrack,
     capsule_clearance_m,
     plan_null_space_path,
@@ -62,7 +63,7 @@ def test_arm_capsules_bound_the_pybullet_geometry(make_world, rng):
     radius = 0.05
     body = world.add_obstacle("sphere", [1.0, 1.0, 1.0], radius_m=radius)
     gaps = []
-    for _ in range(40):
+    for _ in range(200):
         q = rng.uniform(-np.pi, np.pi, 6)
         world.set_q(q)
         segs = arm_capsules(q)
@@ -75,7 +76,7 @@ def test_arm_capsules_bound_the_pybullet_geometry(make_world, rng):
         if pb < 0.5:
             assert model <= pb + 1e-4
             gaps.append(pb - model)
-    assert gaps and max(gaps) < 0.065
+    assert gaps and max(gaps) <= CAPSULE_EXCESS_M  # what the oracle's exact pass relies on
 
 
 def test_self_motion_samples_keep_r(rng):
@@ -170,25 +171,29 @@ def test_plan_returns_none_when_the_obstacle_covers_r():
     assert plan_null_space_path(Q_START, r, 0.0, [on_r], 0.1, v_max_rad_s=0.5, n_directions=200) is None
 
 
-def test_an_exact_clearance_opens_a_path_through_only_the_entries_the_capsules_block():
-    """The capsule model says a ball on r touches every posture; a (here made-up) exact clearance is asked about
-    exactly the blocked (posture, sample) entries, and where it says they are clear the path exists."""
+def test_an_exact_clearance_is_asked_only_where_it_can_open_a_path():
+    """A small ball on r: the capsule model says it touches every posture, by less than CAPSULE_EXCESS_M; a
+    (made-up) exact clearance is asked about exactly those entries and, where it says they are clear, the path
+    exists. A large ball overlaps by more than CAPSULE_EXCESS_M everywhere: nothing is asked, there is no path."""
     r = ur5.fk_dh(Q_START)
     t_rel = np.arange(21) * 0.1
-    on_r = CapsuleTrack.extrapolated(r, np.zeros(3), np.zeros(3), 0.2, t_rel)
     asked = []
 
     def clear_everywhere(track, q_rad, sample):
         asked.append((track, q_rad.copy(), sample.copy()))
         return np.full(len(q_rad), 0.5)
 
-    plan = plan_null_space_path(Q_START, r, 0.0, [on_r], 0.1, v_max_rad_s=0.5, n_directions=200, margins_m=(0.0,),
-                                exact_clearance_m=clear_everywhere)  # fmt: skip
+    kw = {"v_max_rad_s": 0.5, "n_directions": 200, "margins_m": (0.0,), "exact_clearance_m": clear_everywhere}
+    small = CapsuleTrack.extrapolated(r, np.zeros(3), np.zeros(3), 0.005, t_rel)
+    plan = plan_null_space_path(Q_START, r, 0.0, [small], 0.1, **kw)
     assert plan is not None and plan.margin_m == 0.0
     ((track, q_asked, sample),) = asked  # one call per track; the ball holds still: its one pose (sample 0) only
-    assert track == 0 and set(sample.tolist()) == {0}
-    capsule = capsule_clearance_m(arm_capsules(q_asked), on_r.a_m[:1], on_r.b_m[:1], on_r.radius_m)[:, 0]
-    assert (capsule < 0.0).all()  # only entries below the margin (no motion slack: the ball is still)
+    assert track == 0 and set(sample.tolist()) == {0} and len(q_asked) > 50
+    capsule = capsule_clearance_m(arm_capsules(q_asked), small.a_m[:1], small.b_m[:1], small.radius_m)[:, 0]
+    assert ((capsule < 0.0) & (capsule >= -CAPSULE_EXCESS_M)).all()  # no motion slack: the ball is still
+    asked.clear()
+    large = CapsuleTrack.extrapolated(r, np.zeros(3), np.zeros(3), 0.2, t_rel)
+    assert plan_null_space_path(Q_START, r, 0.0, [large], 0.1, **kw) is None and asked == []
 
 
 def test_without_motion_slack_only_the_sample_times_count():

@@ -47,6 +47,10 @@ from avnsi_gym.robot.capsules import (
 #: capsule pairs measured at a time by :func:`capsule_clearance_m`
 _PAIR_BLOCK = 16384
 
+#: the capsule model's clearance is at most this far below PyBullet's [m]: a capsule is its cylinder with
+#: hemispherical caps of the same radius, the largest a housing's 0.06 m
+CAPSULE_EXCESS_M = float(CAPSULE_RADIUS_M.max())
+
 #: ``(track, q_rad, sample) -> clearance_m``: the true clearance [m] (m,) of the postures ``q_rad`` (m, 6) to the
 #: obstacle of ``tracks[track]`` at its sample times ``sample`` (m,) (indices into the tracks' S samples)
 ExactClearance = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
@@ -246,7 +250,8 @@ def plan_null_space_path(
     of r at ``t_now_s`` leads to a path (for bounds on what any operator can do, whatever it did before).
     ``exact_clearance_m``: the true clearance of postures to one track (:data:`ExactClearance`, e.g. the
     simulator's own link geometry); it replaces the capsule model's wherever that is below the smallest margin
-    plus the motion slack (the only entries that can block a path at that margin). ``motion_slack``: False
+    plus the motion slack (the only entries that can block a path at that margin) but within
+    :data:`CAPSULE_EXCESS_M` of it. ``motion_slack``: False
     when the sample times are the only ones that count (an oracle sampling at the env's ticks, where the env checks
     for collision): no clearance is kept for the obstacles' motion between samples.
     """
@@ -305,17 +310,46 @@ def _step_clearances(
     motion_slack: bool = True,
 ) -> np.ndarray:
     """(n, n_steps): each sample's least clearance to every track over each step, less the motion slack [m]
-    (clearances above ``cap_m`` need not be exact). ``exact``: (the true clearance, the samples' postures, the
-    smallest margin): the capsule clearances below that margin plus the slack are replaced by the true ones.
-    ``motion_slack``: False when the samples are the only times that count (the env's own ticks)."""
+    (clearances above ``cap_m`` need not be exact). ``motion_slack``: False when the samples are the only times that
+    count (the env's own ticks).
+
+    ``exact``: (the true clearance, the samples' postures, the smallest margin). A first pass with the capsule model
+    marks the (sample, step) pairs that are blocked for sure: below the margin by more than
+    :data:`CAPSULE_EXCESS_M` somewhere in the step. A second replaces, for the pairs left, every capsule clearance
+    between that bound and the margin plus the slack by the true one."""
+    slack = 0.0
+    if motion_slack:  # between two samples an obstacle moves at most half its sample spacing closer to any point
+        slack = max(0.5 * float(np.linalg.norm(np.diff(0.5 * (t.a_m + t.b_m), axis=0), axis=1).max()) for t in tracks)
+    arm = ArmBounds.of(segs)  # the arm's side of the culling, once for every track and chunk
+
+    def per_step(C: np.ndarray) -> np.ndarray:
+        return np.stack([C[:, k * per : (k + 1) * per + 1].min(axis=1) for k in range(n_steps)], 1) - slack
+
+    C = _sample_clearances(segs, tracks, cap_m, arm)
+    if exact is None:
+        return per_step(C)
+    measure, Q, margin_m = exact
+    open_step = per_step(C) >= margin_m - CAPSULE_EXCESS_M
+    wanted = np.zeros(C.shape, dtype=bool)  # the samples of the steps not blocked for sure (a boundary is in two)
+    for k in range(n_steps):
+        wanted[:, k * per : (k + 1) * per + 1] |= open_step[:, k : k + 1]
+    band = (margin_m - CAPSULE_EXCESS_M, margin_m + slack)
+    return per_step(_sample_clearances(segs, tracks, cap_m, arm, (measure, Q, band, wanted)))
+
+
+def _sample_clearances(
+    segs: np.ndarray,
+    tracks: list[CapsuleTrack],
+    cap_m: float,
+    arm: ArmBounds,
+    refine: tuple[ExactClearance, np.ndarray, tuple[float, float], np.ndarray] | None = None,
+) -> np.ndarray:
+    """(n, S): each sample's least clearance to every track at each sample time [m], capsule model (above ``cap_m``
+    not exact). ``refine``: (the true clearance, the postures, a band [lo, hi), the (n, S) entries wanted): wanted
+    capsule clearances in the band are replaced by the true ones."""
     n, n_samples = len(segs), tracks[0].a_m.shape[0]
     C = np.full((n, n_samples), np.inf)
     chunk = max(1, 200_000 // max(n, 1))
-    arm = ArmBounds.of(segs)  # the arm's side of the culling, once for every track and chunk
-    # between two samples an obstacle moves at most half its sample spacing closer to any point
-    slack = 0.0
-    if motion_slack:
-        slack = max(0.5 * float(np.linalg.norm(np.diff(0.5 * (t.a_m + t.b_m), axis=0), axis=1).max()) for t in tracks)
     for index, tr in enumerate(tracks):
         # an obstacle that holds still between samples (a person between moves) is measured once per pose
         new_pose = np.r_[True, np.any(tr.a_m[1:] != tr.a_m[:-1], axis=1) | np.any(tr.b_m[1:] != tr.b_m[:-1], axis=1)]
@@ -324,13 +358,14 @@ def _step_clearances(
         for s0 in range(0, len(poses), chunk):
             sl = poses[s0 : s0 + chunk]
             clear[:, s0 : s0 + len(sl)] = capsule_clearance_m(segs, tr.a_m[sl], tr.b_m[sl], tr.radius_m, cap_m, arm)
-        if exact is not None:
-            measure, Q, margin_m = exact
-            rows, cols = np.nonzero(clear < margin_m + slack)
+        if refine is not None:
+            measure, Q, (lo, hi), wanted = refine
+            # a pose held over several samples is wanted if one of them is
+            rows, cols = np.nonzero((clear >= lo) & (clear < hi) & np.logical_or.reduceat(wanted, poses, axis=1))
             if rows.size:
                 clear[rows, cols] = measure(index, Q[rows], poses[cols])
         np.minimum(C, clear[:, pose_of], out=C)
-    return np.stack([C[:, k * per : (k + 1) * per + 1].min(axis=1) for k in range(n_steps)], 1) - slack
+    return C
 
 
 @dataclass(frozen=True)
