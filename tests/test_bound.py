@@ -213,7 +213,7 @@ def test_the_cache_refuses_a_file_of_other_settings_and_a_bad_label(tmp_path):
     key = key_of(identity)
     label = {"none_collided": False, "first_contact_s": None, "assessed": True, "avoidable": True, "geometry": None,
              "oracle_margin_m": None, "path_clearance_m": None, "path_sim_clearance_m": None, "r_drift_m": None,
-             "speed_limit_rad_s": 1.2, "time_s": 0.5}  # fmt: skip
+             "moving_r": None, "speed_limit_rad_s": 1.2, "time_s": 0.5}  # fmt: skip
     cache.put(key, identity, label)
     assert cache.get(key, identity) == label
     with pytest.warns(BoundCacheWarning, match="other settings"):

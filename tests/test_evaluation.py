@@ -279,7 +279,7 @@ def _label(collided, avoidable, margin=None):
     return {"none_collided": collided, "first_contact_s": 9.0 if collided else None, "assessed": avoidable is not None,
             "avoidable": avoidable, "geometry": "capsule" if avoidable and collided else None,
             "oracle_margin_m": margin, "path_clearance_m": margin, "path_sim_clearance_m": margin, "r_drift_m": None,
-            "speed_limit_rad_s": 1.2, "time_s": 1.0}  # fmt: skip
+            "moving_r": False, "speed_limit_rad_s": 1.2, "time_s": 1.0}  # fmt: skip
 
 
 def test_cached_oracle_labels_join_the_episodes_and_the_summary(tmp_path):

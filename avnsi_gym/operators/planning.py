@@ -51,6 +51,9 @@ _PAIR_BLOCK = 16384
 #: hemispherical caps of the same radius, the largest a housing's 0.06 m
 CAPSULE_EXCESS_M = float(CAPSULE_RADIUS_M.max())
 
+#: the moving-r search links each sample to this many nearest samples of the next step boundary (within reach)
+MOVING_R_NEIGHBOURS = 32
+
 #: ``(track, q_rad, sample) -> clearance_m``: the true clearance [m] (m,) of the postures ``q_rad`` (m, 6) to the
 #: obstacle of ``tracks[track]`` at its sample times ``sample`` (m,) (indices into the tracks' S samples)
 ExactClearance = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
@@ -430,3 +433,161 @@ def _search(
         if np.isfinite(cost).any():
             return margin, free, history
     return None
+
+
+def plan_moving_r_path(
+    q_now: np.ndarray,
+    r_m: np.ndarray,
+    t_now_s: float,
+    tracks: list[CapsuleTrack],
+    sample_s: float,
+    *,
+    v_max_rad_s: float,
+    step_s: float = 0.5,
+    n_directions: int = 1500,
+    margins_m: tuple[float, ...] = (0.06, 0.04, 0.02, 0.0),
+    self_margin_m: float = 0.01,
+    from_any_sample: bool = False,
+    motion_slack: bool = True,
+    exact_clearance_m: ExactClearance | None = None,
+) -> NullSpacePlan | None:
+    """:func:`plan_null_space_path` for a flange point that moves: ``r_m`` (K+1, 3) is r at the step boundaries
+    ``t_now_s + k step_s`` (the image task's r(t), e.g. Task 2's circle), the tracks cover K steps. The graph is
+    :class:`MovingRGraph`'s; ``exact_clearance_m`` as in :func:`plan_null_space_path`."""
+    graph = MovingRGraph(
+        q_now, r_m, tracks, sample_s, v_max_rad_s=v_max_rad_s, step_s=step_s, n_directions=n_directions,
+        self_margin_m=self_margin_m,
+    )  # fmt: skip
+    return graph.plan(t_now_s, margins_m, from_any_sample=from_any_sample, motion_slack=motion_slack,
+                      exact_clearance_m=exact_clearance_m)  # fmt: skip
+
+
+class MovingRGraph:
+    """The time-layered graph over the self-motion manifolds of a moving flange point, built once (samples and
+    moves) and searched at any margins, with the capsule model or a true clearance.
+
+    Each step boundary k has its own manifold samples (the IK of r_k over ``n_directions`` flange axes; boundary 0
+    also ``q_now``). A sample is free at boundary k when it keeps the margin over the steps on both sides of it
+    (the rule of the fixed-r graph, where a move in a step needs both ends free in the step). The arm may go from
+    sample i at k to j at k + 1 when the part of the move that is not the task's own, ``q_j - q_i - J^+(q_i)
+    (r_{k+1} - r_k)`` (J the flange's position Jacobian: the move d = 0 makes, to first order), moves no joint but 6
+    by more than ``v_max_rad_s * step_s``, among j the :data:`MOVING_R_NEIGHBOURS` samples nearest to where d = 0
+    leads (a sparser graph than the fixed-r search's, which links every pair within reach: a fast dodge may be
+    missed); its cost is that part's L1 norm (the intent it takes). With r held (all ``r_m`` equal) this is the
+    fixed-r search with per-boundary samples.
+    """
+
+    def __init__(
+        self,
+        q_now: np.ndarray,
+        r_m: np.ndarray,
+        tracks: list[CapsuleTrack],
+        sample_s: float,
+        *,
+        v_max_rad_s: float,
+        step_s: float = 0.5,
+        n_directions: int = 1500,
+        self_margin_m: float = 0.01,
+    ):
+        tic = time.perf_counter()
+        q_now = np.asarray(q_now, dtype=float)
+        r_m = np.asarray(r_m, dtype=float)
+        self.per, self.n_steps = _check_tracks(tracks, sample_s, step_s)
+        if r_m.shape != (self.n_steps + 1, 3) or not np.isfinite(r_m).all():
+            raise ValueError(f"r_m must be finite, ({self.n_steps + 1}, 3) (one r per step boundary), got {r_m.shape}")
+        self.tracks, self.step_s = tracks, float(step_s)
+        self.layers = []
+        for k in range(self.n_steps + 1):
+            Q = self_motion_samples(r_m[k], q_now, n_directions, self_margin_m)
+            self.layers.append(Q if k == 0 else Q[1:])
+        reach = v_max_rad_s * step_s
+        self.edges = [_layer_edges(self.layers[k], self.layers[k + 1], r_m[k + 1] - r_m[k], reach)
+                      for k in range(self.n_steps)]  # fmt: skip
+        self.build_s = time.perf_counter() - tic
+
+    def clearances(
+        self, cap_m: float, motion_slack: bool = True, exact: tuple[ExactClearance, float] | None = None
+    ) -> list[np.ndarray]:
+        """Per boundary, each sample's clearance over the steps on both sides [m] (``exact``: the true clearance and
+        the margin it decides, as in :func:`_step_clearances`)."""
+        per, n_steps, out = self.per, self.n_steps, []
+        for k, Q in enumerate(self.layers):
+            lo, hi = max(k - 1, 0) * per, min(k + 1, n_steps) * per  # the ticks of the steps on both sides
+            window = [CapsuleTrack(t.a_m[lo : hi + 1], t.b_m[lo : hi + 1], t.radius_m) for t in self.tracks]
+            ex = None if exact is None else (lambda i, q, s, lo=lo: exact[0](i, q, s + lo), Q, exact[1])
+            out.append(_step_clearances(arm_capsules(Q), window, hi - lo, 1, cap_m, ex, motion_slack)[:, 0])
+        return out
+
+    def plan(
+        self,
+        t_now_s: float,
+        margins_m: tuple[float, ...],
+        *,
+        from_any_sample: bool = False,
+        motion_slack: bool = True,
+        exact_clearance_m: ExactClearance | None = None,
+    ) -> NullSpacePlan | None:
+        """The path of least cost at the largest feasible margin of ``margins_m`` (None: none), from ``q_now``
+        (or, ``from_any_sample``, any sample) at ``t_now_s``."""
+        tic = time.perf_counter()
+        exact = None if exact_clearance_m is None else (exact_clearance_m, min(margins_m))
+        clears = self.clearances(max(margins_m) + 0.05, motion_slack, exact)
+        layers, edges = self.layers, self.edges
+        for margin in margins_m:
+            free = [c >= margin for c in clears]
+            cost = np.where(free[0], 0.0, np.inf)
+            if not from_any_sample:  # only from q_now (row 0)
+                cost[1:] = np.inf
+            history = [cost]
+            for k, (src, dst, travel) in enumerate(edges):
+                nxt = np.full(len(layers[k + 1]), np.inf)
+                ok = free[k][src] & free[k + 1][dst]
+                np.minimum.at(nxt, dst[ok], cost[src[ok]] + travel[ok])
+                cost = nxt
+                history.append(cost)
+                if not np.isfinite(cost).any():
+                    break
+            if np.isfinite(cost).any():
+                break
+        else:
+            return None
+        path = [int(np.argmin(cost))]
+        for k in range(self.n_steps - 1, -1, -1):
+            src, dst, travel = edges[k]
+            into = (dst == path[-1]) & free[k][src]
+            total = history[k][src[into]] + travel[into]
+            path.append(int(src[into][np.argmin(total)]))
+        path.reverse()
+        q_ref = [layers[0][path[0]].copy()]
+        for k in range(1, self.n_steps + 1):
+            dq = wrap_rad(layers[k][path[k]] - layers[k - 1][path[k - 1]])
+            dq[5] = 0.0
+            q_ref.append(q_ref[-1] + dq)
+        info = {
+            "samples": int(sum(len(Q) for Q in layers)),
+            "margin_m": float(margin),
+            "path_clearance_m": float(min(clears[k][p] for k, p in enumerate(path))),
+            "plan_s": self.build_s + time.perf_counter() - tic,
+        }
+        return NullSpacePlan(t_now_s + self.step_s * np.arange(self.n_steps + 1), np.array(q_ref), float(margin), info)
+
+
+def _layer_edges(
+    Q0: np.ndarray, Q1: np.ndarray, dr_m: np.ndarray, reach_rad: float, neighbours: int = MOVING_R_NEIGHBOURS
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The moves from samples ``Q0`` to the ``neighbours`` nearest of ``Q1`` whose part beyond the task's own
+    first-order move ``J^+ dr`` stays within ``reach_rad`` on every joint but 6: (src, dst, that part's L1 norm
+    [rad])."""
+    frames = ur5.fk_dh_frames(Q0)
+    J = ur5.position_jacobian_dh(Q0, frames)
+    JJt = J @ J.transpose(0, 2, 1) + 1e-9 * np.eye(3)  # a touch of damping at singular postures
+    task = np.einsum("nji,nj->ni", J, np.linalg.solve(JJt, np.broadcast_to(dr_m, (len(Q0), 3))[..., None])[..., 0])
+    pred = np.mod(Q0[:, :5] + task[:, :5], ur5.TWO_PI)
+    tree = cKDTree(np.mod(Q1[:, :5], ur5.TWO_PI), boxsize=ur5.TWO_PI)
+    k = min(neighbours, len(Q1))
+    dist, idx = tree.query(pred, k=k, p=np.inf, distance_upper_bound=reach_rad)
+    dist, idx = dist.reshape(len(Q0), k), idx.reshape(len(Q0), k)
+    src, col = np.nonzero(np.isfinite(dist))
+    dst = idx[src, col]
+    travel = np.abs(wrap_rad(Q1[dst, :5] - Q0[src, :5] - task[src, :5])).sum(1)
+    return src.astype(np.int32), dst.astype(np.int32), travel

@@ -38,6 +38,7 @@ LABEL_FIELDS: dict[str, tuple[type, ...]] = {
     "path_clearance_m": (float, type(None)),
     "path_sim_clearance_m": (float, type(None)),
     "r_drift_m": (float, type(None)),
+    "moving_r": (bool, type(None)),
     "speed_limit_rad_s": (float,),
     "time_s": (float,),
 }

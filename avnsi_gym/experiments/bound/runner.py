@@ -34,6 +34,7 @@ CSV_COLUMNS = (
     "path_clearance_m",
     "path_sim_clearance_m",
     "r_drift_m",
+    "moving_r",
     "speed_limit_rad_s",
     "time_s",
     "cached",

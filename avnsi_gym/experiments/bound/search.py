@@ -5,12 +5,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
 
 from avnsi_gym.operators import make_operator
-from avnsi_gym.operators.planning import NullSpacePlan, oracle_tracks, plan_null_space_path
+from avnsi_gym.operators.planning import MovingRGraph, NullSpacePlan, oracle_tracks, plan_null_space_path
 
 #: margins tried, largest first [m]; a path at >= 0 makes the episode avoidable, the negative ones say how far
 MARGINS_M = (0.06, 0.04, 0.02, 0.0, -0.01, -0.02, -0.05, -0.1)
@@ -129,10 +130,18 @@ class SimClearance:
     def __init__(self, env: Any, ts: np.ndarray, radius_m: float = 0.3):
         u = env.unwrapped
         self.world, self.scene, self.ts, self.radius_m = u.world, u.scene, np.asarray(ts, float), float(radius_m)
+        # the raw query (the hot loop: no SurfacePair objects), moving links only, as BulletWorld.closest_hits
+        self._closest = partial(u.world.client.getClosestPoints, u.world.robot_id, distance=self.radius_m)
+        self._links = frozenset(u.world.link_ids)
 
     def _min_clearance_m(self, q_rad: np.ndarray, bodies: list[int] | None = None) -> float:
         self.world.set_q(q_rad)
-        return min((h.distance_m for h in self.world.closest_points(self.radius_m, bodies)), default=self.radius_m)
+        links, worst = self._links, self.radius_m
+        for body in self.world.obstacle_ids if bodies is None else bodies:
+            for pt in self._closest(body):
+                if pt[3] in links and pt[8] < worst:
+                    worst = pt[8]
+        return worst
 
     def __call__(self, track: int, q_rad: np.ndarray, sample: np.ndarray) -> np.ndarray:
         body = [self.scene.obstacles[track].body_id]
@@ -172,15 +181,23 @@ def _search(env: Any, rec: Replay, settings: BoundSettings) -> dict[str, Any]:
         "v_max_rad_s": speed_limit_rad_s(env, settings), "step_s": settings.step_s,
         "n_directions": settings.n_directions, "from_any_sample": True, "motion_slack": not ticks,
     }  # fmt: skip
-    plan = plan_null_space_path(rec.q_rad[k0], rec.r_m[k0], t0, tracks, sample_s, **search,
-                                margins_m=settings.margins_m)  # fmt: skip
+    boundaries = t0 + settings.step_s * np.arange((len(ts) - 1) // int(round(settings.step_s / sample_s)) + 1)
+    task = env.unwrapped.task
+    moving_r = any(np.any(task.target(float(t)) != task.target(t0)) for t in boundaries)
+    if moving_r:  # the image target moves (Task 2's circle): r(t) of `none` at every step boundary
+        r_at = np.stack([np.interp(boundaries, rec.t_s, rec.r_m[:, i]) for i in range(3)], 1)
+        graph = MovingRGraph(rec.q_rad[k0], r_at, tracks, sample_s, v_max_rad_s=search["v_max_rad_s"],
+                             step_s=settings.step_s, n_directions=settings.n_directions)  # fmt: skip
+        plan_with = partial(graph.plan, t0, from_any_sample=True, motion_slack=not ticks)
+    else:
+        plan_with = partial(plan_null_space_path, rec.q_rad[k0], rec.r_m[k0], t0, tracks, sample_s, **search)
+    plan = plan_with(margins_m=settings.margins_m)
     sim = SimClearance(env, ts)
     checked = rec.t_s[k0:]
     path, geometry = (plan, "capsule") if plan is not None and plan.margin_m >= 0.0 else (None, None)
     sim_clearance = None if path is None else sim.along(path, checked)
     if settings.exact_geometry and (sim_clearance is None or sim_clearance < 0.0):
-        exact = plan_null_space_path(rec.q_rad[k0], rec.r_m[k0], t0, tracks, sample_s, **search, margins_m=(0.0,),
-                                     exact_clearance_m=sim)  # fmt: skip
+        exact = plan_with(margins_m=(0.0,), exact_clearance_m=sim)
         if exact is not None:
             path, geometry, sim_clearance = exact, "pybullet", sim.along(exact, checked)
     return {
@@ -190,6 +207,7 @@ def _search(env: Any, rec: Replay, settings: BoundSettings) -> dict[str, Any]:
         "path_clearance_m": None if plan is None else float(plan.info["path_clearance_m"]),
         "path_sim_clearance_m": sim_clearance,
         "r_drift_m": float(np.linalg.norm(rec.r_m[k0:] - rec.r_m[k0], axis=1).max()),
+        "moving_r": moving_r,
     }
 
 
@@ -208,6 +226,7 @@ def label_episode(env: Any, seed: int, settings: BoundSettings) -> dict[str, Any
         "path_clearance_m": None,
         "path_sim_clearance_m": None,
         "r_drift_m": None,
+        "moving_r": None,
         "speed_limit_rad_s": speed_limit_rad_s(env, settings),
     }
     if label["none_collided"] and first is not None and first < settings.start_s:
