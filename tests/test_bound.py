@@ -88,7 +88,7 @@ def test_a_moving_obstacle_through_the_converged_arm_gets_a_label(tmp_path):
     r = run_bound([str(path)], 1, 0, settings=FAST, cache_dir=tmp_path / "cache", progress=False)
     (label,) = r["labels"]
     assert label["none_collided"] and label["assessed"] and 2.5 < label["first_contact_s"] < 8.0
-    assert isinstance(label["avoidable"], bool) and label["r_drift_m"] < 0.01
+    assert isinstance(label["avoidable"], bool) and label["r_drift_m"] < 0.01 and label["moving_r"] is False
     assert label["oracle_margin_m"] is None or label["oracle_margin_m"] in FAST.margins_m
     # avoidable: a path whose joint-space interpolation the env's own geometry finds clear at every tick
     assert label["avoidable"] == (label["path_sim_clearance_m"] is not None and label["path_sim_clearance_m"] >= 0)
@@ -115,6 +115,18 @@ def test_an_obstacle_on_the_flange_point_is_not_avoidable(make_env):
     assert label["none_collided"] and label["assessed"] and label["first_contact_s"] > 2.5
     assert label["avoidable"] is False and label["oracle_margin_m"] is None
     assert label["geometry"] is None and label["path_sim_clearance_m"] is None  # not even with PyBullet's geometry
+
+
+def test_a_ball_on_the_circle_is_searched_along_the_moving_flange_point(make_env):
+    """Task 2's circle moves r by about 0.25 m: the search follows `none`'s r(t) (moving_r) and its path, replayed
+    at every tick in PyBullet's geometry, clears the ball the wrist runs into at about 13 s."""
+    ball = {"name": "ball", "shape": "sphere", "radius_m": 0.04, "position_m": [-0.573, 0.467, 0.448]}
+    env = make_env("avnsi_gym/NullSpaceTrack-v0", scenario={"name": "ball_on_the_circle", "tasks": ["circle"],
+                   "obstacles": [ball]}, sim_mode="kinematic")  # fmt: skip
+    label = label_episode(env, 2883409250, FAST)
+    assert label["none_collided"] and label["assessed"] and 10.0 < label["first_contact_s"] < 16.0
+    assert label["moving_r"] is True and label["r_drift_m"] > 0.1
+    assert label["avoidable"] and label["geometry"] == "capsule" and label["path_sim_clearance_m"] >= 0.0
 
 
 def test_a_contact_before_start_s_is_not_assessed(tmp_path):
