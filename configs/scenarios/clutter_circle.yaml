@@ -1,12 +1,13 @@
 name: clutter_circle
 description: >
   The paper's Task 2 (the image target runs a circle, NullSpaceTrack-v0) with four or five boxes and
-  cylinders drawn at each reset above the bench, where the forearm and the wrist sweep while the arm
-  tracks the circle (the static clutter of a cell that the task's own motion runs into). The splits'
-  regions are disjoint: train nearer the base (x > -0.24 m), held-out further out (x < -0.25 m).
+  cylinders drawn at each reset just above the elbow and the forearm, where they sweep while the arm
+  tracks the circle: static clutter that the task's own motion runs into and that reshaping the arm
+  (the elbow lowered, the forearm turned) can clear. The splits' regions are disjoint: train toward the
+  robot's right (y < 0.12 m), held-out toward its left (y > 0.13 m).
 split: train
 tasks: [circle]
 clutter:
-  train: {count: [4, 5], region_low_m: [-0.24, 0.00, 0.62], region_high_m: [0.06, 0.30, 0.75], size_m: [0.04, 0.07]}
-  heldout: {count: [4, 5], region_low_m: [-0.55, 0.15, 0.62], region_high_m: [-0.25, 0.45, 0.80], size_m: [0.04, 0.07]}
+  train: {count: [4, 5], region_low_m: [-0.22, -0.10, 0.55], region_high_m: [0.08, 0.12, 0.70], size_m: [0.04, 0.07]}
+  heldout: {count: [4, 5], region_low_m: [-0.22, 0.13, 0.55], region_high_m: [0.08, 0.35, 0.70], size_m: [0.04, 0.07]}
   min_start_clearance_m: 0.15
