@@ -27,8 +27,11 @@ from avnsi_gym.experiments.evaluate import (
     wilson_ci,
 )
 from avnsi_gym.safety.monitor import SafetyConfig, SafetyMonitor
+from avnsi_gym.scene.scenarios import load_scenario, scenario_names
 
 ENV = "avnsi_gym/NullSpaceReach-v0"
+#: the shipped randomised scenarios in the split groups, in registry order
+IN_SPLITS = [n for n in scenario_names() if load_scenario(n).randomised and load_scenario(n).in_splits]
 OPS = ["none", "repulsive"]
 GRID = dict(env_id=ENV, operators=OPS, scenarios=["split:heldout"], episodes=2, seed=0, max_steps=20, progress=False)
 SUMMARY_KEYS = set(SafetyMonitor(SafetyConfig(), 1 / 30).summary())
@@ -55,15 +58,16 @@ def baseline(tmp_path_factory):
 def test_tiny_grid_writes_rows_and_summary(baseline):
     out, result = baseline
     rows = read_episodes(out / FILES["episodes"])
-    # split:heldout = the randomised shipped scenarios (but clutter: in_splits false), at the held-out split
-    scenarios = {"coworker_pick_place", "coworker_reach"}
+    # split:heldout = the randomised shipped scenarios with in_splits (not clutter, moving_human), held-out split
+    scenarios = set(IN_SPLITS)
+    assert {"coworker_pick_place", "coworker_reach", "clutter_circle"} == scenarios
     keys = [(r["operator"], r["scenario"], r["split"], r["episode"]) for r in rows]
     assert sorted(keys) == sorted((o, s, "heldout", i) for o in OPS for s in scenarios for i in range(2))
-    assert len(set(keys)) == len(keys) == 8
+    assert len(set(keys)) == len(keys) == 2 * len(OPS) * len(scenarios)
     for r in rows:
         assert SUMMARY_KEYS <= set(r), SUMMARY_KEYS - set(r)
         assert r["seed"] == episode_seed(0, r["scenario"], r["episode"])
-        assert r["steps"] == 20 and r["env"] == ENV
+        assert r["steps"] == 20 and r["env"] == (TRACK_ENV_ID if r["scenario"] == "clutter_circle" else ENV)
         assert r["avoidable"] is None  # no oracle label in this session's cache
     # every operator meets the same seeds
     seeds = {(r["scenario"], r["episode"]): set() for r in rows}
@@ -77,7 +81,7 @@ def test_tiny_grid_writes_rows_and_summary(baseline):
         if op == "oracle":  # no labels: no episode, no rate
             assert row["episodes"] == 0 and row["collision_rate"] is None and row["collision_rate_ci"] is None
             continue
-        assert row["episodes"] == (4 if sc == "split:heldout" else 2)
+        assert row["episodes"] == (2 * len(scenarios) if sc == "split:heldout" else 2)
         mine = [r for r in rows if r["operator"] == op and (sc == "split:heldout" or r["scenario"] == sc)]
         assert row["task_error_rms_px"] == pytest.approx(np.mean([r["task_error_rms_px"] for r in mine]))
         k = sum(r["collision_count"] > 0 for r in mine)
@@ -97,7 +101,8 @@ def test_tiny_grid_writes_rows_and_summary(baseline):
     assert "collision_rate_ci_lo" in summary_csv[0]
     md = (out / FILES["summary_md"]).read_text()
     assert "`split:heldout`" in md and "repulsive" in md
-    assert "Wilson score interval" in md and "bootstrap CI" in md and "0 of 4 episodes labelled" in md
+    assert "Wilson score interval" in md and "bootstrap CI" in md
+    assert f"0 of {2 * len(scenarios)} episodes labelled" in md
     for key in ("collision_rate_figure", "min_clearance_figure", "task_error_figure"):
         assert (out / FILES[key]).read_bytes()[:4] == b"\x89PNG"
     stored = json.loads((out / FILES["arguments"]).read_text())
@@ -352,8 +357,7 @@ def test_scenario_arguments(tmp_path):
     units, groups = resolve_scenarios(["split:train", "paper_task1_coworker", "paper_task2_toolbox", str(own)], ENV)
     by = {u.key: u for u in units}
     # the randomised scenarios: a drawn layout, path or person
-    units_of = ["coworker_pick_place", "coworker_reach"]  # clutter and moving_human have in_splits: false
-    assert groups == {"split:train": [(name, "train") for name in units_of]}
+    assert groups == {"split:train": [(name, "train") for name in IN_SPLITS]}  # not clutter, moving_human
     assert by[("paper_task1_coworker", "fixed")].env_id == ENV
     assert by[("paper_task2_toolbox", "fixed")].env_id == TRACK_ENV_ID  # tasks: [circle] -> the circle env
     mine = by[(str(own), "fixed")]

@@ -4,8 +4,9 @@ description: >
   drawn at each reset, between 6 s and 20 s. The splits are disjoint in direction: train sweeps
   from the robot's left (y > 0.75) to its right (y < -0.75), held-out from right to left.
 split: train
-# kept for continuity, outside the split:train / split:heldout groups: the oracle avoids only 23 of the 33
-# held-out episodes `none` collides in (avnsi-gym bound --scenarios moving_human --episodes 50), short of 80 %
+# kept for continuity, outside the split:train / split:heldout groups (whose earlier figures it would change);
+# calibrated too: `none` collides in 33 of 50 held-out episodes and the oracle avoids 28 of those
+# (avnsi-gym bound --scenarios moving_human@heldout --episodes 50)
 in_splits: false
 sweep:
   radius_m: 0.045
