@@ -224,8 +224,9 @@ def test_resume_with_other_arguments_is_refused(baseline, tmp_path):
     assert (work / FILES["episodes"]).read_bytes() == before
     # more episodes extend the same table
     grown = _run(work, episodes=3)
-    assert grown["episodes_run"] == 4 and grown["episodes_skipped"] == 8
-    assert all(r["episodes"] in (3, 6) for r in grown["rows"] if r["operator"] != "oracle")
+    n = len(OPS) * len(IN_SPLITS)  # (operator, scenario) cells
+    assert grown["episodes_run"] == n and grown["episodes_skipped"] == 2 * n
+    assert all(r["episodes"] in (3, 3 * len(IN_SPLITS)) for r in grown["rows"] if r["operator"] != "oracle")
 
 
 def test_ray_backend_matches_local(tmp_path):
