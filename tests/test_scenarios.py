@@ -35,8 +35,23 @@ def test_no_shipped_scenario_starts_inside_the_margin(make_env, name):
         assert not info["in_collision"] and info["cost"] == 0.0
 
 
-def test_heldout_layouts_never_come_from_the_train_distribution():
-    spec = load_scenario("clutter")
+@pytest.mark.parametrize("split", ["train", "heldout"])
+@pytest.mark.parametrize("name", [n for n in scenario_names() if load_scenario(n).randomised])
+def test_every_randomised_scenario_draws_a_clear_start_in_both_splits(make_env, name, split):
+    """A split whose region cannot keep the start clearance would fail every reset after MAX_LAYOUT_DRAWS draws."""
+    env = _env_for(make_env, name, scenario_split=split)
+    margin = env.unwrapped.scene.start_margin_m
+    for seed in range(10):
+        _, info = env.reset(seed=seed)
+        assert info["min_clearance_m"] >= margin - 1e-6, (name, split, seed, info["min_clearance_m"])
+
+
+CLUTTERED = [n for n in scenario_names() if load_scenario(n).clutter is not None]
+
+
+@pytest.mark.parametrize("name", CLUTTERED)
+def test_heldout_layouts_never_come_from_the_train_distribution(name):
+    spec = load_scenario(name)
     rng = np.random.default_rng(0)
     for _ in range(200):
         train, _ = draw_layout(spec, rng, "train")
