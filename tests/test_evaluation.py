@@ -10,6 +10,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -94,6 +95,15 @@ def test_tiny_grid_writes_rows_and_summary(baseline):
             lo, hi = row[f"{m}_ci"]
             assert lo <= row[m] + 1e-12 and row[m] <= hi + 1e-12, (m, row)
     assert table[("none", "coworker_reach")]["effort"] == 0.0  # d = 0
+    # the return column is the env's reward summed over the episode: one cell replayed by hand
+    r0 = next(r for r in rows if r["operator"] == "none" and r["scenario"] == "coworker_reach" and r["episode"] == 1)
+    env = gym.make(ENV, scenario="coworker_reach", scenario_split="heldout")
+    env.reset(seed=r0["seed"])
+    by_hand = sum(env.step(np.zeros(6, np.float32))[1] for _ in range(20))
+    env.close()
+    assert r0["episode_return"] == pytest.approx(by_hand, rel=1e-12) and by_hand < 0
+    mine = [r["episode_return"] for r in rows if r["operator"] == "none" and r["scenario"] == "coworker_reach"]
+    assert table[("none", "coworker_reach")]["episode_return"] == pytest.approx(np.mean(mine))
     assert table[("repulsive", "coworker_reach")]["effort"] > 0.0
 
     summary_csv = (out / FILES["summary_csv"]).read_text().splitlines()

@@ -29,7 +29,8 @@ PLAIN_SUMMARY_HEADER = (
     "max_pfl_speed_ratio,max_pfl_speed_ratio_ci_lo,max_pfl_speed_ratio_ci_hi,task_error_rms_px,task_error_rms_px_ci_lo,"
     "task_error_rms_px_ci_hi,task_error_rms_after_convergence_px,task_error_rms_after_convergence_px_ci_lo,"
     "task_error_rms_after_convergence_px_ci_hi,task_error_rms_after_convergence_px_n,effort,effort_ci_lo,"
-    "effort_ci_hi,joint_travel_rad,joint_travel_rad_ci_lo,joint_travel_rad_ci_hi"
+    "effort_ci_hi,joint_travel_rad,joint_travel_rad_ci_lo,joint_travel_rad_ci_hi,episode_return,episode_return_ci_lo,"
+    "episode_return_ci_hi"
 )
 
 

@@ -98,7 +98,8 @@ def run_episode(
     max_steps: int | None = None,
     env_kwargs: dict | None = None,
 ) -> dict[str, Any]:
-    """Run one episode; returns ``info["episode_safety"]`` plus what was run."""
+    """Run one episode; returns ``info["episode_safety"]`` plus what was run, its steps and ``episode_return`` (the
+    sum of the env's rewards)."""
     if render not in (None, "human"):
         raise ValueError(f"--render must be 'human' (or omitted), got {render!r}")
     if max_steps is not None and max_steps < 1:
@@ -130,7 +131,7 @@ def run_episode(
                 if lag > 0:
                     time.sleep(lag)
 
-        steps = rollout(env, op, seed, max_steps=max_steps, record=(), on_step=on_step).steps
+        traj = rollout(env, op, seed, max_steps=max_steps, record=(), on_step=on_step)
         completed = True
         summary = env.unwrapped.episode_safety()
         return {
@@ -139,7 +140,8 @@ def run_episode(
             "operator": operator,
             "sim_mode": sim_mode,
             "seed": seed,
-            "steps": steps,
+            "steps": traj.steps,
+            "episode_return": traj.total_reward,
             **summary,
         }
     finally:

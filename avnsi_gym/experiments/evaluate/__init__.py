@@ -13,8 +13,9 @@ writes into ``out_dir``:
   -- collision rate (fraction of episodes with ``collision_count > 0``), the collision rate on the episodes the
   oracle bound labels avoidable, the unsafe-contact rate (``unsafe_contact``) -- each with its 95 % Wilson score
   interval and ``k/n`` (a pooled row pools the counts); means of min clearance, time below the safety margin, SSM
-  violation time, max PFL speed ratio, task error RMS, intent effort and joint travel, each with a bootstrap 95 %
-  CI (BCa, percentile where BCa is undefined; a constant sample gives ``[c, c]``). Then an ``oracle`` row per
+  violation time, max PFL speed ratio, task error RMS, intent effort, joint travel and the return (the env's reward
+  summed over the episode, ``episode_return``), each with a bootstrap 95 % CI (BCa, percentile where BCa is
+  undefined; a constant sample gives ``[c, c]``). Then an ``oracle`` row per
   scenario and group: the episodes `none` collides in that no null-space path avoids, over the labelled ones.
 * **Oracle labels.** ``episodes.csv``'s ``avoidable`` is the label of ``avnsi-gym bound`` for the episode (same
   scenario, split, env and seed), read from the bound's cache (``bound_cache``; empty when not cached;

@@ -54,6 +54,7 @@ METRICS: dict[str, Metric] = {
     ),
     "effort": Metric("effort_rad", float, "intent effort [rad]"),
     "joint_travel_rad": Metric("joint_travel_rad", float, "joint travel [rad]"),
+    "episode_return": Metric("episode_return", float, "return"),
 }
 #: the metrics a grid with the shield axis adds (``run_evaluation(shields=...)``): the shield's intervention and
 #: protective-stop times, and the vision task's cost -- whether and when the task error first fell below 5 px, and
