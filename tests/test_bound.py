@@ -185,6 +185,38 @@ def test_the_cache_key_follows_what_the_label_depends_on(tmp_path, monkeypatch):
     assert key_of(label_identity(mh[0], 7, BoundSettings())) == key_of(label_identity(mh[0], 7, BoundSettings()))
 
 
+def test_the_code_identity_follows_the_episode_code_and_not_the_reporting_code(tmp_path):
+    import shutil
+    from pathlib import Path
+
+    from avnsi_gym.experiments.bound.cache import REPORT_ONLY_PRESETS, REPORT_ONLY_SOURCES, sources_identity
+    from avnsi_gym.resources import configs_dir
+
+    package, configs = tmp_path / "avnsi_gym", tmp_path / "configs"
+    shutil.copytree(Path(avnsi_gym.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(configs_dir(), configs)
+    for s in REPORT_ONLY_SOURCES:  # the exclusions name files that exist (no stale entry hides a typo)
+        assert (package / s).exists(), s
+    for s in REPORT_ONLY_PRESETS:
+        assert (configs / s).exists(), s
+    base = sources_identity(package, configs)
+    for root, rel in ((package, "experiments/evaluate/summary.py"), (package, "cli.py"), (configs, "train/ppo.yaml")):
+        with open(root / rel, "a") as fh:
+            fh.write("\n# a comment\n")
+    assert sources_identity(package, configs) == base  # reporting and training code: the labels stay
+    for root, rel in (
+        (package, "scene/coworker.py"),
+        (package, "operators/planning.py"),
+        (package, "experiments/bound/search.py"),
+        (package, "experiments/evaluate/grid.py"),  # the episode seeds
+        (configs, "scenarios/clutter_circle.yaml"),
+    ):
+        before = sources_identity(package, configs)
+        with open(root / rel, "a") as fh:
+            fh.write("\n# a comment\n")
+        assert sources_identity(package, configs) != before, rel
+
+
 def test_a_rerun_is_all_cache_hits_and_a_corrupt_file_is_recomputed(tmp_path, monkeypatch):
     path = tmp_path / "empty.yaml"
     path.write_text(EMPTY)

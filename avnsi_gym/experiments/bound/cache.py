@@ -4,8 +4,8 @@ A label depends on the scenario (what its episode seeds derive from, ``Unit.seed
 sha256 of a file's content, and the resolved spec's content), the split, the env, the episode's reset seed, the
 search settings, :data:`BOUND_VERSION`, and the code and presets that make the episode (:func:`code_identity`: a
 sha256 over the package's Python sources and the shipped YAML presets, so a changed env, scene or search never
-reads a stale label). Not on how a file's path is spelled, the episode's index, the output folder or the number of
-workers.
+reads a stale label; the sources that only report, train or record are left out, :data:`REPORT_ONLY_SOURCES`).
+Not on how a file's path is spelled, the episode's index, the output folder or the number of workers.
 """
 
 from __future__ import annotations
@@ -63,17 +63,50 @@ def scenario_identity(unit: Any) -> dict[str, Any]:
     return {"seed_key": unit.seed_key, "spec": spec}
 
 
+#: package sources and preset folders that cannot change an episode or the search, only what is reported, trained
+#: or run around them (the command line, evaluate's summary, figures and files, training, recording, plots, the
+#: demo and the benchmark): editing them keeps the cached labels. Paths relative to the package / configs folder.
+REPORT_ONLY_SOURCES = (
+    "cli.py",
+    "experiments/bench.py",
+    "experiments/callbacks.py",
+    "experiments/demo.py",
+    "experiments/evaluate/__init__.py",
+    "experiments/evaluate/figures.py",
+    "experiments/evaluate/log.py",
+    "experiments/evaluate/runner.py",
+    "experiments/evaluate/summary.py",
+    "experiments/imitation.py",
+    "experiments/plots.py",
+    "experiments/record/",
+    "experiments/reproduce/",
+    "experiments/run.py",
+    "experiments/stats.py",
+    "experiments/train.py",
+)
+REPORT_ONLY_PRESETS = ("train/",)
+
+
+def sources_identity(package: Path, configs: Path) -> str:
+    """sha256 over ``package``'s ``*.py`` files and ``configs``' ``*.yaml`` presets (paths and bytes), without
+    :data:`REPORT_ONLY_SOURCES` and :data:`REPORT_ONLY_PRESETS`."""
+    h = hashlib.sha256()
+    for root, pattern, skip in ((package, "*.py", REPORT_ONLY_SOURCES), (configs, "*.yaml", REPORT_ONLY_PRESETS)):
+        for path in sorted(root.rglob(pattern)):
+            rel = path.relative_to(root).as_posix()
+            if any(rel == s or (s.endswith("/") and rel.startswith(s)) for s in skip):
+                continue
+            h.update(rel.encode("utf-8") + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
 @functools.cache
 def code_identity() -> str:
-    """sha256 over the package's ``*.py`` files and the shipped ``configs/**/*.yaml`` presets (paths and bytes)."""
+    """:func:`sources_identity` of the installed package and its shipped presets: what makes an episode (env, scene,
+    robot, controller, sensing, operators, scenario and safety presets) and the search."""
     from avnsi_gym.resources import configs_dir
 
-    package = Path(__file__).resolve().parents[2]
-    h = hashlib.sha256()
-    for root, pattern in ((package, "*.py"), (configs_dir(), "*.yaml")):
-        for path in sorted(root.rglob(pattern)):
-            h.update(str(path.relative_to(root)).encode("utf-8") + b"\0" + path.read_bytes() + b"\0")
-    return h.hexdigest()
+    return sources_identity(Path(__file__).resolve().parents[2], configs_dir())
 
 
 def label_identity(unit: Any, seed: int, settings: BoundSettings) -> dict[str, Any]:
