@@ -189,24 +189,26 @@ def test_the_code_identity_follows_the_episode_code_and_not_the_reporting_code(t
     import shutil
     from pathlib import Path
 
-    from avnsi_gym.experiments.bound.cache import REPORT_ONLY_PRESETS, REPORT_ONLY_SOURCES, sources_identity
+    from avnsi_gym.experiments.bound.cache import LABEL_INDEPENDENT_PRESETS, LABEL_INDEPENDENT_SOURCES, sources_identity
     from avnsi_gym.resources import configs_dir
 
     package, configs = tmp_path / "avnsi_gym", tmp_path / "configs"
     shutil.copytree(Path(avnsi_gym.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(configs_dir(), configs)
-    for s in REPORT_ONLY_SOURCES:  # the exclusions name files that exist (no stale entry hides a typo)
+    for s in LABEL_INDEPENDENT_SOURCES:  # the exclusions name files that exist (no stale entry hides a typo)
         assert (package / s).exists(), s
-    for s in REPORT_ONLY_PRESETS:
+    for s in LABEL_INDEPENDENT_PRESETS:
         assert (configs / s).exists(), s
     base = sources_identity(package, configs)
-    for root, rel in ((package, "experiments/evaluate/summary.py"), (package, "cli.py"), (configs, "train/ppo.yaml")):
+    unchanged = ("experiments/evaluate/summary.py", "cli.py", "operators/policy.py")
+    for root, rel in [(package, u) for u in unchanged] + [(configs, "train/ppo.yaml")]:
         with open(root / rel, "a") as fh:
             fh.write("\n# a comment\n")
-    assert sources_identity(package, configs) == base  # reporting and training code: the labels stay
+    assert sources_identity(package, configs) == base  # reporting, training, operators never searched: labels stay
     for root, rel in (
         (package, "scene/coworker.py"),
         (package, "operators/planning.py"),
+        (package, "operators/scripted.py"),  # `none`, whose collision the label is about
         (package, "experiments/bound/search.py"),
         (package, "experiments/evaluate/grid.py"),  # the episode seeds
         (configs, "scenarios/clutter_circle.yaml"),

@@ -4,7 +4,8 @@ A label depends on the scenario (what its episode seeds derive from, ``Unit.seed
 sha256 of a file's content, and the resolved spec's content), the split, the env, the episode's reset seed, the
 search settings, :data:`BOUND_VERSION`, and the code and presets that make the episode (:func:`code_identity`: a
 sha256 over the package's Python sources and the shipped YAML presets, so a changed env, scene or search never
-reads a stale label; the sources that only report, train or record are left out, :data:`REPORT_ONLY_SOURCES`).
+reads a stale label; the sources that only report, train or record, and the operators the search never runs, are
+left out: :data:`LABEL_INDEPENDENT_SOURCES`).
 Not on how a file's path is spelled, the episode's index, the output folder or the number of workers.
 """
 
@@ -63,10 +64,11 @@ def scenario_identity(unit: Any) -> dict[str, Any]:
     return {"seed_key": unit.seed_key, "spec": spec}
 
 
-#: package sources and preset folders that cannot change an episode or the search, only what is reported, trained
-#: or run around them (the command line, evaluate's summary, figures and files, training, recording, plots, the
-#: demo and the benchmark): editing them keeps the cached labels. Paths relative to the package / configs folder.
-REPORT_ONLY_SOURCES = (
+#: package sources and preset folders that cannot change a label: what only reports, trains or runs around an
+#: episode (the command line, evaluate's summary, figures and files, training, recording, plots, the demo and the
+#: benchmark) and the operators the search never runs (it runs ``none``, from ``scripted.py``, and
+#: ``planning.py``'s search): editing them keeps the cached labels. Paths relative to the package / configs folder.
+LABEL_INDEPENDENT_SOURCES = (
     "cli.py",
     "experiments/bench.py",
     "experiments/callbacks.py",
@@ -83,15 +85,24 @@ REPORT_ONLY_SOURCES = (
     "experiments/run.py",
     "experiments/stats.py",
     "experiments/train.py",
+    "operators/clairvoyant.py",
+    "operators/grab_link.py",
+    "operators/gui_sliders.py",
+    "operators/human_model.py",
+    "operators/keyboard.py",
+    "operators/planner.py",
+    "operators/policy.py",
+    "operators/repulsive.py",
 )
-REPORT_ONLY_PRESETS = ("train/",)
+LABEL_INDEPENDENT_PRESETS = ("train/",)
 
 
 def sources_identity(package: Path, configs: Path) -> str:
     """sha256 over ``package``'s ``*.py`` files and ``configs``' ``*.yaml`` presets (paths and bytes), without
-    :data:`REPORT_ONLY_SOURCES` and :data:`REPORT_ONLY_PRESETS`."""
+    :data:`LABEL_INDEPENDENT_SOURCES` and :data:`LABEL_INDEPENDENT_PRESETS`."""
     h = hashlib.sha256()
-    for root, pattern, skip in ((package, "*.py", REPORT_ONLY_SOURCES), (configs, "*.yaml", REPORT_ONLY_PRESETS)):
+    skipped = ((package, "*.py", LABEL_INDEPENDENT_SOURCES), (configs, "*.yaml", LABEL_INDEPENDENT_PRESETS))
+    for root, pattern, skip in skipped:
         for path in sorted(root.rglob(pattern)):
             rel = path.relative_to(root).as_posix()
             if any(rel == s or (s.endswith("/") and rel.startswith(s)) for s in skip):
