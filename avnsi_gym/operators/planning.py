@@ -28,7 +28,7 @@ waypoints are the samples at the step boundaries, joined linearly in joint space
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -316,44 +316,44 @@ def _step_clearances(
     (clearances above ``cap_m`` need not be exact). ``motion_slack``: False when the samples are the only times that
     count (the env's own ticks).
 
-    ``exact``: (the true clearance, the samples' postures, the smallest margin). A first pass with the capsule model
-    marks the (sample, step) pairs that are blocked for sure: below the margin by more than
-    :data:`CAPSULE_EXCESS_M` somewhere in the step. A second replaces, for the pairs left, every capsule clearance
-    between that bound and the margin plus the slack by the true one."""
+    ``exact``: (the true clearance, the samples' postures, the smallest margin). The capsule model's clearances
+    mark the (sample, step) pairs that are blocked for sure: below the margin by more than :data:`CAPSULE_EXCESS_M`
+    somewhere in the step. For the pairs left, every capsule clearance between that bound and the margin plus the
+    slack is replaced by the true one."""
     slack = 0.0
     if motion_slack:  # between two samples an obstacle moves at most half its sample spacing closer to any point
         slack = max(0.5 * float(np.linalg.norm(np.diff(0.5 * (t.a_m + t.b_m), axis=0), axis=1).max()) for t in tracks)
     arm = ArmBounds.of(segs)  # the arm's side of the culling, once for every track and chunk
+    shape = (len(segs), tracks[0].a_m.shape[0])
 
     def per_step(C: np.ndarray) -> np.ndarray:
         return np.stack([C[:, k * per : (k + 1) * per + 1].min(axis=1) for k in range(n_steps)], 1) - slack
 
-    C = _sample_clearances(segs, tracks, cap_m, arm)
-    if exact is None:
-        return per_step(C)
+    if exact is None:  # one track's clearances at a time
+        return per_step(_least_over_tracks(_track_clearances(segs, tracks, cap_m, arm), shape))
+    by_track = list(_track_clearances(segs, tracks, cap_m, arm))  # kept: the true clearance refines them in place
     measure, Q, margin_m = exact
-    open_step = per_step(C) >= margin_m - CAPSULE_EXCESS_M
-    wanted = np.zeros(C.shape, dtype=bool)  # the samples of the steps not blocked for sure (a boundary is in two)
+    open_step = per_step(_least_over_tracks(by_track, shape)) >= margin_m - CAPSULE_EXCESS_M
+    wanted = np.zeros(shape, dtype=bool)  # the samples of the steps not blocked for sure (a boundary is in two)
     for k in range(n_steps):
         wanted[:, k * per : (k + 1) * per + 1] |= open_step[:, k : k + 1]
-    band = (margin_m - CAPSULE_EXCESS_M, margin_m + slack)
-    return per_step(_sample_clearances(segs, tracks, cap_m, arm, (measure, Q, band, wanted)))
+    lo, hi = margin_m - CAPSULE_EXCESS_M, margin_m + slack
+    for index, (clear, poses, _) in enumerate(by_track):
+        # a pose held over several samples is wanted if one of them is
+        rows, cols = np.nonzero((clear >= lo) & (clear < hi) & np.logical_or.reduceat(wanted, poses, axis=1))
+        if rows.size:
+            clear[rows, cols] = measure(index, Q[rows], poses[cols])
+    return per_step(_least_over_tracks(by_track, shape))
 
 
-def _sample_clearances(
-    segs: np.ndarray,
-    tracks: list[CapsuleTrack],
-    cap_m: float,
-    arm: ArmBounds,
-    refine: tuple[ExactClearance, np.ndarray, tuple[float, float], np.ndarray] | None = None,
-) -> np.ndarray:
-    """(n, S): each sample's least clearance to every track at each sample time [m], capsule model (above ``cap_m``
-    not exact). ``refine``: (the true clearance, the postures, a band [lo, hi), the (n, S) entries wanted): wanted
-    capsule clearances in the band are replaced by the true ones."""
-    n, n_samples = len(segs), tracks[0].a_m.shape[0]
-    C = np.full((n, n_samples), np.inf)
+def _track_clearances(
+    segs: np.ndarray, tracks: list[CapsuleTrack], cap_m: float, arm: ArmBounds
+) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per track, the capsule model's clearance [m] of each sample to each of the track's distinct poses (above
+    ``cap_m`` not exact): (n, P) clearances, the P poses' first sample indices, and each sample's pose index (S,)."""
+    n = len(segs)
     chunk = max(1, 200_000 // max(n, 1))
-    for index, tr in enumerate(tracks):
+    for tr in tracks:
         # an obstacle that holds still between samples (a person between moves) is measured once per pose
         new_pose = np.r_[True, np.any(tr.a_m[1:] != tr.a_m[:-1], axis=1) | np.any(tr.b_m[1:] != tr.b_m[:-1], axis=1)]
         poses, pose_of = np.flatnonzero(new_pose), np.cumsum(new_pose) - 1
@@ -361,12 +361,15 @@ def _sample_clearances(
         for s0 in range(0, len(poses), chunk):
             sl = poses[s0 : s0 + chunk]
             clear[:, s0 : s0 + len(sl)] = capsule_clearance_m(segs, tr.a_m[sl], tr.b_m[sl], tr.radius_m, cap_m, arm)
-        if refine is not None:
-            measure, Q, (lo, hi), wanted = refine
-            # a pose held over several samples is wanted if one of them is
-            rows, cols = np.nonzero((clear >= lo) & (clear < hi) & np.logical_or.reduceat(wanted, poses, axis=1))
-            if rows.size:
-                clear[rows, cols] = measure(index, Q[rows], poses[cols])
+        yield clear, poses, pose_of
+
+
+def _least_over_tracks(
+    by_track: Iterable[tuple[np.ndarray, np.ndarray, np.ndarray]], shape: tuple[int, int]
+) -> np.ndarray:
+    """(n, S): each sample's least clearance over the tracks of :func:`_track_clearances` at each sample time [m]."""
+    C = np.full(shape, np.inf)
+    for clear, _, pose_of in by_track:
         np.minimum(C, clear[:, pose_of], out=C)
     return C
 
