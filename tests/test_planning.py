@@ -10,8 +10,8 @@ from avnsi_gym.operators import make_operator
 from avnsi_gym.operators.planning import (
     CAPSULE_EXCESS_M,
     CapsuleTrack,
+    MovingRGraph,
     capsule_clearance_m,
-    plan_moving_r_path,
     plan_null_space_path,
     segment_distance,
     self_motion_samples,
@@ -217,8 +217,8 @@ def test_a_moving_r_plan_with_r_held_keeps_the_fixed_r_margin():
     track = CapsuleTrack.extrapolated(_elbow_point(Q_START) - 5.0 * v_obs, v_obs, np.zeros(3), 0.045, t_rel)
     kw = {"v_max_rad_s": 0.5, "step_s": 0.5, "n_directions": 400}
     fixed = plan_null_space_path(Q_START, r, 0.0, [track], 0.1, **kw)
-    layered = plan_moving_r_path(Q_START, np.tile(r, (21, 1)), 0.0, [track], 0.1, **kw,
-                                 margins_m=(0.12, 0.09, 0.06, 0.04, 0.02, 0.0))  # fmt: skip
+    graph = MovingRGraph(Q_START, np.tile(r, (21, 1)), [track], 0.1, **kw)
+    layered = graph.plan(0.0, (0.12, 0.09, 0.06, 0.04, 0.02, 0.0))
     assert fixed is not None and layered is not None and layered.margin_m == fixed.margin_m
     np.testing.assert_allclose(ur5.fk_dh(layered.q_rad), np.broadcast_to(r, (21, 3)), atol=1e-6)
     np.testing.assert_allclose(layered.q_rad[0], wrap_rad(Q_START))  # from q_now (not from any sample)
@@ -231,7 +231,8 @@ def test_a_moving_r_plan_follows_r_and_limits_only_the_null_space_part_of_each_m
     rs = r0 + np.linspace(0.0, 1.0, 21)[:, None] * np.array([0.0, 0.15, 0.0])
     far = CapsuleTrack.extrapolated(np.array([2.0, 2.0, 2.0]), np.zeros(3), np.zeros(3), 0.05, np.arange(101) * 0.1)
     v_max, step = 0.4, 0.5
-    plan = plan_moving_r_path(Q_START, rs, 0.0, [far], 0.1, v_max_rad_s=v_max, step_s=step, n_directions=400)
+    MARGINS = (0.06, 0.04, 0.02, 0.0)
+    plan = MovingRGraph(Q_START, rs, [far], 0.1, v_max_rad_s=v_max, step_s=step, n_directions=400).plan(0.0, MARGINS)
     assert plan is not None and plan.margin_m == 0.06
     np.testing.assert_allclose(ur5.fk_dh(plan.q_rad), rs, atol=1e-6)
     for k in range(20):
@@ -240,7 +241,7 @@ def test_a_moving_r_plan_follows_r_and_limits_only_the_null_space_part_of_each_m
         task = J.T @ np.linalg.solve(J @ J.T, rs[k + 1] - rs[k])
         assert np.abs((plan.q_rad[k + 1] - q - task)[:5]).max() <= v_max * step + 1e-9
     with pytest.raises(ValueError, match="one r per step boundary"):
-        plan_moving_r_path(Q_START, rs[:-1], 0.0, [far], 0.1, v_max_rad_s=v_max, step_s=step, n_directions=50)
+        MovingRGraph(Q_START, rs[:-1], [far], 0.1, v_max_rad_s=v_max, step_s=step, n_directions=50)
 
 
 def test_plan_rejects_bad_input():

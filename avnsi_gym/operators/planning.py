@@ -438,33 +438,6 @@ def _search(
     return None
 
 
-def plan_moving_r_path(
-    q_now: np.ndarray,
-    r_m: np.ndarray,
-    t_now_s: float,
-    tracks: list[CapsuleTrack],
-    sample_s: float,
-    *,
-    v_max_rad_s: float,
-    step_s: float = 0.5,
-    n_directions: int = 1500,
-    margins_m: tuple[float, ...] = (0.06, 0.04, 0.02, 0.0),
-    self_margin_m: float = 0.01,
-    from_any_sample: bool = False,
-    motion_slack: bool = True,
-    exact_clearance_m: ExactClearance | None = None,
-) -> NullSpacePlan | None:
-    """:func:`plan_null_space_path` for a flange point that moves: ``r_m`` (K+1, 3) is r at the step boundaries
-    ``t_now_s + k step_s`` (the image task's r(t), e.g. Task 2's circle), the tracks cover K steps. The graph is
-    :class:`MovingRGraph`'s; ``exact_clearance_m`` as in :func:`plan_null_space_path`."""
-    graph = MovingRGraph(
-        q_now, r_m, tracks, sample_s, v_max_rad_s=v_max_rad_s, step_s=step_s, n_directions=n_directions,
-        self_margin_m=self_margin_m,
-    )  # fmt: skip
-    return graph.plan(t_now_s, margins_m, from_any_sample=from_any_sample, motion_slack=motion_slack,
-                      exact_clearance_m=exact_clearance_m)  # fmt: skip
-
-
 class MovingRGraph:
     """The time-layered graph over the self-motion manifolds of a moving flange point, built once (samples and
     moves) and searched at any margins, with the capsule model or a true clearance.
