@@ -140,7 +140,7 @@ def test_resume_of_a_finished_run_is_refused(trained, tmp_path):
 
 def test_shipped_presets_load_by_name_and_empty_files_are_refused(tmp_path):
     assert load_train_config("ppo").train.algo == "PPO"
-    presets = "dagger, dagger_clairvoyant, ppo, ppo_from_dagger, sac"
+    presets = "dagger, dagger_clairvoyant, dagger_push, ppo, ppo_from_dagger, sac"
     with pytest.raises(ConfigError, match=f"'nosuch' does not exist.*shipped presets: {presets}"):
         load_train_config("nosuch")
     empty = tmp_path / "empty.yaml"
@@ -215,5 +215,5 @@ def test_multi_input_policy_trains_on_the_dict_observation_and_loads(make_env, t
 def test_shipped_configs_validate():
     from avnsi_gym.resources import configs_dir
 
-    for name in ("ppo", "sac", "dagger", "dagger_clairvoyant"):  # ppo_from_dagger needs its run folder
+    for name in ("ppo", "sac", "dagger", "dagger_clairvoyant", "dagger_push"):  # ppo_from_dagger needs its run folder
         load_train_config(configs_dir() / "train" / f"{name}.yaml")

@@ -63,6 +63,8 @@ class CollectJob:
     #: the learner's agent folder, loaded by the ``policy`` operator (None: the expert acts throughout)
     learner: str | None
     round_index: int
+    #: the env observes the push directions (a ``PushWeightPolicy`` learner)
+    push_directions: bool = False
 
 
 def _make_env(job: CollectJob):
@@ -73,7 +75,12 @@ def _make_env(job: CollectJob):
     kwargs = dict(job.env_kwargs, scenario=job.scenario)
     if job.scenario_split:
         kwargs["scenario_split"] = job.scenario_split
-    return gym.make(job.env_id, max_episode_steps=job.max_steps, **kwargs)
+    env = gym.make(job.env_id, max_episode_steps=job.max_steps, **kwargs)
+    if job.push_directions:
+        from avnsi_gym.envs.push_directions import PushDirectionObservation
+
+        env = PushDirectionObservation(env)
+    return env
 
 
 def collect_episode(job: CollectJob) -> dict[str, Any]:
@@ -215,8 +222,8 @@ def check_imitation_config(origin: str, cfg: Any) -> None:
     from avnsi_gym.operators import operator_names
 
     tc, im = cfg.train, cfg.train.imitation
-    if tc.policy != "MlpPolicy":
-        raise ConfigError(f"{origin}: key 'policy' must be 'MlpPolicy' for algo {tc.algo}")
+    if tc.policy not in ("MlpPolicy", "PushWeightPolicy"):
+        raise ConfigError(f"{origin}: key 'policy' must be 'MlpPolicy' or 'PushWeightPolicy' for algo {tc.algo}")
     if tc.residual.base != "none":
         raise ConfigError(f"{origin}: key 'residual.base' must be 'none' for algo {tc.algo} (a standalone policy)")
     live = im.expert in operator_names()
@@ -224,6 +231,11 @@ def check_imitation_config(origin: str, cfg: Any) -> None:
         raise ConfigError(
             f"{origin}: key 'imitation.expert' must be an operator name for dagger (it labels the learner's states), "
             f"got {im.expert!r}; operators: {', '.join(operator_names())}"
+        )
+    if tc.policy == "PushWeightPolicy" and not live:
+        raise ConfigError(
+            f"{origin}: key 'imitation.expert': a PushWeightPolicy learns from a live expert (an operator name; a "
+            f"dataset's observations hold no push directions), got {im.expert!r}"
         )
     if tc.algo.upper() == "BC" and im.rounds != 1:
         raise ConfigError(f"{origin}: key 'imitation.rounds' must be 1 for bc (dagger has rounds), got {im.rounds}")
@@ -249,6 +261,7 @@ def _jobs(cfg: Any, entries: list, n: int, seeds: np.ndarray, expert: str | None
             beta=beta,
             learner=None if learner is None else str(learner),
             round_index=r,
+            push_directions=tc.policy == "PushWeightPolicy",
         )
         for k in range(n)
     ]
@@ -292,7 +305,10 @@ class _Run:
         if vn is None or self.stats_set:
             return
         X = np.concatenate(self.X)
-        vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = X.mean(0).astype(float), X.var(0).astype(float), len(X)
+        mean, var = X.mean(0).astype(float), X.var(0).astype(float)
+        for offset, count in getattr(self.model.policy, "direction_slices", ()):  # a PushWeightPolicy's: raw
+            mean[offset : offset + count * 6], var[offset : offset + count * 6] = 0.0, 1.0 - vn.epsilon
+        vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = mean, var, len(X)
         self.stats_set = True
 
     def normalized(self, X: list[np.ndarray]) -> np.ndarray:

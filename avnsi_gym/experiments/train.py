@@ -48,8 +48,9 @@ from avnsi_gym.operators.policy import RESIDUAL_BASES
 #: reinforcement learning (SB3) and imitation (:mod:`avnsi_gym.experiments.imitation`, saved as PPO models)
 ALGOS = ("PPO", "SAC", "BC", "DAGGER")
 VEC_ENVS = ("dummy", "subproc")
-#: SB3 policies: MlpPolicy on the flattened observation, MultiInputPolicy on the Dict observation itself
-POLICIES = ("MlpPolicy", "MultiInputPolicy")
+#: SB3 policies: MlpPolicy on the flattened observation, MultiInputPolicy on the Dict observation itself,
+#: PushWeightPolicy (avnsi_gym.operators.push_weight_policy) on the flattened observation with the push directions
+POLICIES = ("MlpPolicy", "MultiInputPolicy", "PushWeightPolicy")
 CHECKPOINT_PREFIX = "rl_model"
 _CKPT_RE = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
 #: policy_kwargs keys accepted in the YAML (activation_fn by name)
@@ -156,6 +157,14 @@ class TrainConfig:
             raise ConfigError(f"key 'policy' must be one of {', '.join(POLICIES)}, got {self.policy!r}")
         if self.policy == "MultiInputPolicy" and self.residual.base != "none":
             raise ConfigError("key 'policy': a residual agent ('residual.base') needs 'MlpPolicy' (flat observations)")
+        if self.policy == "PushWeightPolicy" and self.residual.base != "none":
+            raise ConfigError("key 'policy': 'PushWeightPolicy' acts alone; it takes no 'residual.base'")
+        if self.policy == "PushWeightPolicy" and self.normalize and self.algo.upper() not in ("BC", "DAGGER"):
+            # VecNormalize's running statistics would rescale the push directions the policy sums
+            raise ConfigError(
+                "key 'normalize': 'PushWeightPolicy' trained by RL needs 'normalize: false' (bc / dagger keep the "
+                "push directions out of their fixed statistics)"
+            )
         if not self.scenarios:
             raise ConfigError("key 'scenarios' must list at least one scenario")
 
@@ -315,6 +324,7 @@ def make_env_fn(cfg: LoadedConfig, entry: ScenarioEntry, rank: int, max_episode_
         from stable_baselines3.common.monitor import Monitor
 
         import avnsi_gym  # noqa: F401
+        from avnsi_gym.envs.push_directions import PushDirectionObservation
         from avnsi_gym.operators.policy import ResidualWrapper
 
         kwargs = dict(cfg.env_kwargs)
@@ -323,7 +333,9 @@ def make_env_fn(cfg: LoadedConfig, entry: ScenarioEntry, rank: int, max_episode_
             kwargs["scenario_split"] = entry.scenario_split
         env_id = entry.env_id or cfg.train.env_id
         env = gym.make(env_id, max_episode_steps=max_episode_steps, **kwargs)  # None: the registered limit
-        if cfg.train.policy == "MlpPolicy":
+        if cfg.train.policy == "PushWeightPolicy":
+            env = PushDirectionObservation(env)
+        if cfg.train.policy != "MultiInputPolicy":
             env = FlattenObservation(env)
         if cfg.train.residual.base != "none":
             res = cfg.train.residual
@@ -646,11 +658,30 @@ def _normalized(cfg: LoadedConfig, venv: Any) -> Any:
 def _new_model(cfg: LoadedConfig, venv: Any, tb: str | None) -> Any:
     """A fresh model of the config's algorithm, policy, hyperparameters and seed on ``venv``."""
     tc = cfg.train
-    policy_kwargs = _policy_kwargs(cfg.policy_kwargs)
+    policy_kwargs, policy = _policy_kwargs(cfg.policy_kwargs), tc.policy
+    if policy == "PushWeightPolicy":
+        from avnsi_gym.envs.push_directions import direction_slices
+        from avnsi_gym.operators.push_weight_policy import PushWeightPolicy
+
+        policy_kwargs["direction_slices"] = direction_slices(_dict_space(cfg))
+        policy = PushWeightPolicy
     return _algo_class(tc.algo)(
-        tc.policy, venv, seed=tc.seed, device="cpu", verbose=0, tensorboard_log=tb, policy_kwargs=policy_kwargs,
+        policy, venv, seed=tc.seed, device="cpu", verbose=0, tensorboard_log=tb, policy_kwargs=policy_kwargs,
         **cfg.hyperparams,
     )  # fmt: skip
+
+
+def _dict_space(cfg: LoadedConfig) -> Any:
+    """The Dict observation the config's first scenario gives its policy (before flattening), from one env."""
+    from gymnasium.wrappers import FlattenObservation
+
+    env = make_env_fn(cfg, cfg.train.scenarios[0], 0, None)()
+    try:
+        while not isinstance(env, FlattenObservation):
+            env = env.env
+        return env.env.observation_space
+    finally:
+        env.close()
 
 
 def _init_statistics(cfg: LoadedConfig, venv: Any) -> Any:
@@ -715,6 +746,8 @@ def _save_agent(model: Any, tc: TrainConfig, out: Path, env_kwargs: dict[str, An
         # what the policy operator adds to an env that does not observe parts itself
         "observe_parts": int(env_kwargs.get("observe_parts", 0) or 0),
         "observe_parts_radius_m": env_kwargs.get("observe_parts_radius_m"),
+        # what the policy operator computes for a PushWeightPolicy (avnsi_gym.envs.push_directions)
+        "push_directions": tc.policy == "PushWeightPolicy",
     }
     atomic_write_json(out / "agent.json", agent)
     return vn is not None

@@ -30,6 +30,7 @@ stable-baselines3 (and torch) are imported when the operator is built, not when
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import pickle
@@ -181,18 +182,15 @@ class NumpyMeanAction:
     def __init__(self, layers: list[tuple[np.ndarray, np.ndarray, Any]]):
         self.layers = layers  #: (weight (in, out), bias, activation or None) per layer
 
-    @classmethod
-    def of(cls, policy: Any) -> NumpyMeanAction | None:
-        """The numpy copy of ``policy``'s mean action, or None when its network is not one it can copy."""
+    @staticmethod
+    def layers_of(modules: Any) -> list[tuple[np.ndarray, np.ndarray, Any]] | None:
+        """``modules`` (torch linear layers, each optionally followed by a tanh / ReLU) as (weight (in, out), bias,
+        activation or None) in float32 numpy; None if one is anything else."""
         import torch
-        from stable_baselines3.common.torch_layers import FlattenExtractor
 
         activations = {torch.nn.Tanh: np.tanh, torch.nn.ReLU: lambda h: np.maximum(h, 0.0)}
-        extractor = getattr(policy, "pi_features_extractor", policy.features_extractor)
-        if not isinstance(extractor, FlattenExtractor):
-            return None
         layers: list[tuple[np.ndarray, np.ndarray, Any]] = []
-        for m in [*policy.mlp_extractor.policy_net, policy.action_net]:
+        for m in modules:
             if isinstance(m, torch.nn.Linear) and m.bias is not None:
                 w, b = m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy()
                 layers.append((w.astype(np.float32), b.astype(np.float32), None))
@@ -200,6 +198,17 @@ class NumpyMeanAction:
                 layers[-1] = (*layers[-1][:2], activations[type(m)])
             else:
                 return None
+        return layers
+
+    @classmethod
+    def of(cls, policy: Any) -> NumpyMeanAction | None:
+        """The numpy copy of ``policy``'s mean action, or None when its network is not one it can copy."""
+        from stable_baselines3.common.torch_layers import FlattenExtractor
+
+        extractor = getattr(policy, "pi_features_extractor", policy.features_extractor)
+        if not isinstance(extractor, FlattenExtractor):
+            return None
+        layers = cls.layers_of([*policy.mlp_extractor.policy_net, policy.action_net])
         return cls(layers) if layers and layers[-1][2] is None else None
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -258,10 +267,7 @@ class PolicyOperator:
             raise ValueError(f"unknown algo {algo!r}; available: {', '.join(ALGOS)}")
         self.algo = algo.upper()
         self.env = env.unwrapped
-        self.parts = self._own_parts(agent)
-        self.env_obs_space = self.env.observation_space
-        if self.parts is not None:
-            self.env_obs_space = spaces.Dict({**self.env_obs_space.spaces, **self.parts.space()})
+        self.env_obs_space = self._own_keys(agent)
         base = residual_base if residual_base is not None else agent.get("residual_base", "none")
         self.residual_scale = float(residual_scale if residual_scale is not None else agent.get("residual_scale", 1.0))
         # the base's config as trained (agents from before the field existed used the default then)
@@ -295,6 +301,20 @@ class PolicyOperator:
         self._a_base = np.zeros(ur5.N_JOINTS, np.float32)
         self._mode_of = self._distribution_of()
 
+    def _own_keys(self, agent: dict[str, Any]) -> spaces.Dict:
+        """Set up the keys the agent sees beyond the env's (:meth:`_own_parts`, :meth:`_own_push`); the observation
+        space the agent sees."""
+        space = self.env.observation_space
+        self.parts = self._own_parts(agent)
+        if self.parts is not None:
+            space = spaces.Dict({**space.spaces, **self.parts.space()})
+        self.push = self._own_push(agent)
+        if self.push is not None:
+            if self.parts is not None and self.push.parts is not None:
+                self.parts = self.push.parts  # one search of the nearest parts per tick for both
+            space = spaces.Dict({**space.spaces, **self.push.space()})
+        return space
+
     def _own_parts(self, agent: dict[str, Any]) -> Any:
         """The nearest-parts observation an agent trained with ``observe_parts`` needs, computed here when the env
         does not observe parts itself (so the agent runs on any env, e.g. beside other operators in evaluate)."""
@@ -305,19 +325,34 @@ class PolicyOperator:
 
         return NearestParts(*check_observe_parts(count, agent.get("observe_parts_radius_m"), "state"))
 
+    def _own_push(self, agent: dict[str, Any]) -> Any:
+        """The push directions a ``PushWeightPolicy`` agent sees (``agent.json``'s ``push_directions``), for its
+        observed parts, computed here from the env's state (:mod:`avnsi_gym.envs.push_directions`)."""
+        if not agent.get("push_directions"):
+            return None
+        from avnsi_gym.envs.parts import check_observe_parts
+        from avnsi_gym.envs.push_directions import PushDirections
+
+        count = int(agent.get("observe_parts", 0) or 0)
+        return PushDirections(*check_observe_parts(count, agent.get("observe_parts_radius_m"), "state"))
+
     def reset(self, seed: int | None = None) -> None:
+        if self.push is not None and self.push.parts is not None:
+            self.push.parts.forget()
         if self.base is not None:
             self.base.reset(seed)
 
     def preprocess(self, obs: dict[str, np.ndarray]) -> Any:
-        """The model's input for one env observation: the agent's own nearest parts added (if the env has none),
-        flattened (if the model is flat), then normalised.
+        """The model's input for one env observation: the agent's own nearest parts added (if the env has none) and
+        its push directions (a ``PushWeightPolicy``'s), flattened (if the model is flat), then normalised.
 
         For a residual model the base action last computed by :meth:`act` is appended (as in training).
         """
         if self.parts is not None:
             env = self.env
             obs = {**obs, **self.parts(env.scene.watched, env.t_s, env.world.q_view)}
+        if self.push is not None:
+            obs = {**obs, **self.push(self.env)}
         x = spaces.flatten(self.env_obs_space, obs).astype(np.float32) if self._flatten else obs
         if self.base is not None:
             x = np.concatenate([x, self._a_base]).astype(np.float32)
@@ -326,8 +361,8 @@ class PolicyOperator:
     def _distribution_of(self) -> Any:
         """``decide``'s fast path, chosen once: for a flat, unsquashed actor-critic policy (PPO, A2C), a function from
         the model input to its distribution's mode (numpy): :class:`NumpyMeanAction` for a diagonal Gaussian on a
-        plain tanh / ReLU MLP, else the policy's ``get_distribution`` under ``torch.no_grad``; None for any other
-        model (``predict``)."""
+        plain tanh / ReLU MLP (a policy's own ``numpy_mean_action()`` copy if it has one), else the policy's
+        ``get_distribution`` under ``torch.no_grad``; None for any other model (``predict``)."""
         import torch
         from stable_baselines3.common.distributions import DiagGaussianDistribution
         from stable_baselines3.common.policies import ActorCriticPolicy
@@ -335,7 +370,8 @@ class PolicyOperator:
         policy = self.model.policy
         if not (self._flatten and isinstance(policy, ActorCriticPolicy) and not policy.squash_output):
             return None
-        mean = NumpyMeanAction.of(policy) if isinstance(policy.action_dist, DiagGaussianDistribution) else None
+        numpy_copy = getattr(policy, "numpy_mean_action", None) or functools.partial(NumpyMeanAction.of, policy)
+        mean = numpy_copy() if isinstance(policy.action_dist, DiagGaussianDistribution) else None
         if mean is not None:
             return mean
 

@@ -70,6 +70,7 @@ def scenario_identity(unit: Any) -> dict[str, Any]:
 #: ``planning.py``'s search): editing them keeps the cached labels. Paths relative to the package / configs folder.
 LABEL_INDEPENDENT_SOURCES = (
     "cli.py",
+    "envs/push_directions.py",
     "experiments/bench.py",
     "experiments/callbacks.py",
     "experiments/demo.py",
@@ -92,6 +93,7 @@ LABEL_INDEPENDENT_SOURCES = (
     "operators/keyboard.py",
     "operators/planner.py",
     "operators/policy.py",
+    "operators/push_weight_policy.py",
     "operators/repulsive.py",
 )
 LABEL_INDEPENDENT_PRESETS = ("train/",)

@@ -1,0 +1,199 @@
+"""Null-space push directions: for every obstacle a link sees, the intent that moves the link straight away from it
+without disturbing the image task (opt-in observation keys for a learned operator; pure numpy, no sim query).
+
+For a link point ``p`` with the outward unit normal ``n`` (from the obstacle toward the link), the direction is
+``u = (J_p N)^+_lambda n`` -- the damped least-squares intent whose null-space motion moves ``p`` along ``n`` as
+well as the null space allows (``J_p`` the point's 3x6 position Jacobian, ``N`` the image task's null-space projector
+at the flange point, ``lambda`` = :data:`PUSH_DAMPING_M`). It is what the ``repulsive`` field sums (with a speed it
+chooses from the distance); a learned operator given these directions chooses the weights itself. Each is scaled by
+``2 lambda`` (``u`` is then at most 1 in norm: a damped inverse's gain is at most ``1 / (2 lambda)``), so the keys
+are unitless and stay in [-1, 1] without normalisation statistics.
+
+Keys (:data:`PUSH_KEYS`), each 1-D:
+
+* ``link_push_direction`` (6 x 6): per moving link, the direction away from its nearest obstacle point within the
+  env's clearance query radius (``env.clearances``, what ``link_obstacle_*`` observe); zeros for a link with none.
+* ``part_push_direction`` (k x 6): per observed nearest part (``observe_parts``' order: nearest first), the direction
+  that moves the arm capsule nearest the part away from it, at that capsule's axis point closest to the part's axis;
+  zeros beyond the observed parts.
+* ``part_approach_speed_m_s`` (k): how fast each observed part's nearest point moves toward the arm along that
+  normal (negative: away), clipped to the observation's speed bound.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from avnsi_gym.control.linalg import jacobian_terms
+from avnsi_gym.envs.observation import OBS_SPEED_BOUND_M_S
+from avnsi_gym.envs.parts import NearestParts
+from avnsi_gym.robot import ur5
+from avnsi_gym.robot.capsules import CAPSULE_LINK, CAPSULE_RADIUS_M, posture_capsules, segment_closest_points
+
+#: damping of the inverse [m]: the repulsive field's default ``pinv_damping_m``
+PUSH_DAMPING_M = 0.02
+#: the keys this observation adds
+PUSH_KEYS = ("link_push_direction", "part_push_direction", "part_approach_speed_m_s")
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` over the last axis (3-vectors), without its axis handling (a fifth of its time here)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def joint_axes(capsules: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint axes (6, 3) and origins (6, 3) [m] from a posture's capsules (:func:`posture_capsules`): link i's
+    housing runs along joint i's axis, centred on its origin, where link i's tube starts."""
+    housing, tube = capsules[0::2], capsules[1::2]
+    axis = housing[:, 1] - housing[:, 0]
+    return axis / np.linalg.norm(axis, axis=1, keepdims=True), tube[:, 0]
+
+
+def link_point_jacobians(
+    q_rad: np.ndarray, links: np.ndarray, points_m: np.ndarray, capsules: np.ndarray | None = None
+) -> np.ndarray:
+    """Position Jacobians (m, 3, 6) [m/rad] of points ``points_m`` (m, 3) fixed to the DH links ``links`` (m,)
+    (0 = shoulder: moved by joint 0 only, ..., 5 = wrist 3) at ``q_rad``: column ``j <= link`` is
+    ``z_j x (p - o_j)`` (joint j's axis and origin), the columns of the joints after the link are zero.
+    ``capsules``: ``posture_capsules(q_rad)`` if the caller has them already."""
+    z, o = joint_axes(posture_capsules(np.asarray(q_rad, dtype=float)) if capsules is None else capsules)
+    points = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    cols = _cross(np.broadcast_to(z, (len(points), *z.shape)), points[:, None, :] - o[None, :, :])  # (m, 6, 3)
+    cols *= (np.arange(ur5.N_JOINTS)[None, :] <= np.asarray(links)[:, None])[..., None]
+    return cols.transpose(0, 2, 1)
+
+
+def null_space_pushes(
+    J_points: np.ndarray, N: np.ndarray, normals: np.ndarray, damping_m: float = PUSH_DAMPING_M
+) -> np.ndarray:
+    """``(J N)^+_lambda n`` for each point Jacobian (m, 3, 6) and unit normal (m, 3): (m, 6) [rad/m], with the damped
+    inverse ``A^T (A A^T + lambda^2 I)^-1`` of :func:`avnsi_gym.control.linalg.damped_pinv`."""
+    A = J_points @ N  # (m, 3, 6)
+    M = A @ A.transpose(0, 2, 1) + damping_m**2 * np.eye(3)
+    y = np.linalg.solve(M, np.asarray(normals, dtype=float)[..., None])  # (m, 3, 1)
+    return (A.transpose(0, 2, 1) @ y)[..., 0]
+
+
+class LastNearestParts(NearestParts):
+    """:class:`NearestParts` that keeps its last :meth:`nearest` result and returns it again for the same parts (the
+    same list), time and posture: the parts keys and the push directions of one tick then search once."""
+
+    def __init__(self, count: int, radius_m: float):
+        super().__init__(count, radius_m)
+        self.forget()
+
+    def forget(self) -> None:
+        """Drop the kept result (a new episode)."""
+        self._last: tuple[Any, float, np.ndarray, Any] | None = None
+
+    def nearest(self, parts, t_s, q_rad):
+        last = self._last
+        if last is None or last[0] is not parts or last[1] != t_s or not np.array_equal(last[2], q_rad):
+            last = self._last = (parts, t_s, np.array(q_rad, dtype=float), super().nearest(parts, t_s, q_rad))
+        return last[3]
+
+
+class PushDirections:
+    """The push directions of one tick, and their spaces.
+
+    Args:
+        count: k, the observed parts (``observe_parts``); 0: links only.
+        radius_m: the parts' observation radius (``observe_parts_radius_m``) [m].
+    """
+
+    def __init__(self, count: int, radius_m: float):
+        self.count = int(count)
+        #: the parts' search (shareable with a caller that computes the parts keys as well)
+        self.parts = LastNearestParts(count, radius_m) if count else None
+
+    def space(self) -> dict[str, spaces.Box]:
+        """The spaces of :data:`PUSH_KEYS` (float32, bounded)."""
+        k, n, f = self.count, ur5.N_JOINTS, np.float32
+        v = OBS_SPEED_BOUND_M_S
+        return {
+            "link_push_direction": spaces.Box(-1.0, 1.0, (n * n,), f),
+            "part_push_direction": spaces.Box(-1.0, 1.0, (n * k,), f),
+            "part_approach_speed_m_s": spaces.Box(-v, v, (k,), f),
+        }
+
+    def __call__(self, env: Any) -> dict[str, np.ndarray]:
+        """The keys for the unwrapped avnsi-gym env ``env`` at its present tick."""
+        env, n = env.unwrapped, ur5.N_JOINTS
+        world, q = env.world, np.asarray(env.world.q_view, dtype=float)
+        segs = posture_capsules(q)
+        # one Jacobian per push (its row of the output: links, then parts), after the feature point's (the flange)
+        links, points, normals, rows = [n - 1], [segs[-1, 1]], [], []
+        for cp in env.clearances:
+            if cp.obstacle >= 0 and cp.normal is not None:
+                li = world.link_ids.index(cp.link)
+                links.append(li), points.append(cp.point_on_link_m), normals.append(cp.normal), rows.append(li)
+        approach = np.zeros(self.count, np.float32)
+        parts = env.scene.watched if self.parts is not None else ()
+        if parts:
+            order = self.parts.nearest(parts, env.t_s, q)[0]
+            if len(order):
+                caps = [parts[i].capsule_m(env.t_s) for i in order.tolist()]
+                centre, half = np.array([c[0] for c in caps]), np.array([c[1] for c in caps])
+                on_arm, on_part = segment_closest_points(
+                    segs[:, 0], segs[:, 1], (centre - half)[:, None], (centre + half)[:, None]
+                )
+                gap_vec = on_arm - on_part  # (m, 12, 3)
+                gap = np.sqrt((gap_vec * gap_vec).sum(-1))
+                capsule = (gap - CAPSULE_RADIUS_M).argmin(axis=1)
+                for j, (i, c) in enumerate(zip(order.tolist(), capsule.tolist(), strict=True)):
+                    g = float(gap[j, c])
+                    if g <= 1e-9:  # the axes meet: no direction
+                        continue
+                    normal = gap_vec[j, c] / g
+                    links.append(int(CAPSULE_LINK[c])), points.append(on_arm[j, c]), normals.append(normal)
+                    rows.append(n + j)
+                    v = parts[i].point_velocity_m_s(env.t_s, on_part[j, c] + min(caps[j][2], g) * normal)
+                    approach[j] = float(np.dot(v, normal))  # the normal points from the part to the arm
+        out = np.zeros((n + self.count, n), np.float32)
+        if rows:
+            J = link_point_jacobians(q, np.array(links), np.array(points), segs)
+            N = jacobian_terms(J[0], 0.0, 0.0).N
+            u = null_space_pushes(J[1:], N, np.array(normals)) * (2.0 * PUSH_DAMPING_M)
+            out[np.array(rows)] = np.clip(u, -1.0, 1.0)  # within by construction, clipped against rounding
+        np.clip(approach, -OBS_SPEED_BOUND_M_S, OBS_SPEED_BOUND_M_S, out=approach)
+        return {
+            "link_push_direction": out[:n].reshape(-1),
+            "part_push_direction": out[n:].reshape(-1),
+            "part_approach_speed_m_s": approach,
+        }
+
+
+class PushDirectionObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """Adds :data:`PUSH_KEYS` to an avnsi-gym env's Dict observation (its parts: the env's ``observe_parts``)."""
+
+    def __init__(self, env: gym.Env):
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.ObservationWrapper.__init__(self, env)
+        base = env.unwrapped
+        if not isinstance(env.observation_space, spaces.Dict) or "q" not in env.observation_space.spaces:
+            raise ValueError("PushDirectionObservation needs the env's state observation (observation_mode='state')")
+        self.push = PushDirections(base.observe_parts, base.observe_parts_radius_m)
+        self.observation_space = spaces.Dict({**env.observation_space.spaces, **self.push.space()})
+
+    def observation(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {**observation, **self.push(self.env)}
+
+
+def direction_slices(obs_space: spaces.Dict) -> list[tuple[int, int]]:
+    """Where the push directions lie in ``spaces.flatten(obs_space, obs)``: per direction key present, (offset,
+    number of 6-vectors); ValueError if there are none."""
+    out, offset = [], 0
+    for key, sub in obs_space.spaces.items():
+        size = spaces.flatdim(sub)
+        if key in ("link_push_direction", "part_push_direction") and size:
+            out.append((offset, size // ur5.N_JOINTS))
+        offset += size
+    if not out:
+        raise ValueError(f"the observation has no push directions (keys {', '.join(PUSH_KEYS[:2])})")
+    return out

@@ -1,0 +1,102 @@
+"""avnsi_gym.envs.push_directions: the null-space push directions a PushWeightPolicy weighs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from avnsi_gym.control.linalg import damped_pinv, jacobian_terms
+from avnsi_gym.envs.parts import NearestParts
+from avnsi_gym.envs.push_directions import (
+    PUSH_DAMPING_M,
+    PushDirectionObservation,
+    direction_slices,
+    link_point_jacobians,
+)
+
+SCALE = 2.0 * PUSH_DAMPING_M
+
+
+def _until(env, predicate, steps=600):
+    """Step with no intent until ``predicate(obs)``; the observation then (fails after ``steps``)."""
+    obs, _ = env.reset(seed=5)
+    for _ in range(steps):
+        if predicate(obs):
+            return obs
+        obs = env.step(np.zeros(6, np.float32))[0]
+    pytest.fail("the predicate never held")
+
+
+def test_point_jacobians_are_the_sims(make_env, rng):
+    env = make_env(scenario="coworker_reach", scenario_split="heldout")
+    env.reset(seed=1)
+    world = env.unwrapped.world
+    world.set_q(rng.uniform(-2.0, 2.0, 6))
+    links = np.arange(6)
+    points = rng.normal(scale=0.3, size=(6, 3))
+    J = link_point_jacobians(world.q, links, points)
+    for li, p, Ja in zip(links, points, J, strict=True):
+        np.testing.assert_allclose(Ja, world.link_point_jacobian(world.link_ids[li], p), atol=1e-6)
+
+
+def test_a_links_direction_is_the_repulsive_fields_and_leaves_the_feature_alone(make_env):
+    env = PushDirectionObservation(make_env(scenario="paper_task2_toolbox", observe_parts=2))
+    obs = _until(env, lambda o: np.abs(o["link_push_direction"]).max() > 0)
+    base = env.unwrapped
+    world = base.world
+    J_marker = world.marker_jacobian()
+    N = jacobian_terms(J_marker, 0.0, 0.0).N
+    rows = obs["link_push_direction"].reshape(6, 6)
+    seen = set()
+    for cp in base.clearances:
+        li = world.link_ids.index(cp.link)
+        if cp.obstacle < 0:
+            np.testing.assert_array_equal(rows[li], 0.0)
+            continue
+        seen.add(li)
+        J = world.link_point_jacobian(cp.link, cp.point_on_link_m)
+        expected = damped_pinv(J @ N, PUSH_DAMPING_M) @ cp.normal  # what the repulsive field pushes along
+        np.testing.assert_allclose(rows[li], SCALE * expected, atol=1e-5)
+        dq = N @ rows[li].astype(float)  # the intent's joint motion through the null space
+        assert np.abs(J_marker @ dq).max() < 1e-6  # the feature point does not move
+        assert (J @ dq) @ cp.normal > 0  # the link point moves away from the obstacle
+    assert seen
+    assert np.linalg.norm(rows, axis=1).max() <= 1.0 + 1e-6
+
+
+def test_part_rows_follow_the_observed_parts_and_their_approach_speed(make_env):
+    env = PushDirectionObservation(make_env(scenario="moving_human", scenario_split="heldout", observe_parts=4))
+    obs = _until(env, lambda o: np.abs(o["part_approach_speed_m_s"]).max() > 0.05)
+    rows = obs["part_push_direction"].reshape(4, 6)
+    mask = obs["part_mask"].astype(bool)
+    np.testing.assert_array_equal(rows[~mask], 0.0)
+    assert np.abs(rows[mask]).max() > 0
+    # the approach speed is the rate at which a part's distance to the (here still) arm shrinks
+    base = env.unwrapped
+    parts, t, q, h = base.scene.watched, base.t_s, base.world.q, 1e-4
+    finder = NearestParts(4, base.observe_parts_radius_m)
+    order, d0, _, _ = finder.nearest(parts, t, q)
+    for j, i in enumerate(order.tolist()):
+        d1 = finder.nearest([parts[i]], t + h, q)[1]
+        if len(d1):
+            assert (d1[0] - d0[j]) / h == pytest.approx(-obs["part_approach_speed_m_s"][j], abs=2e-3)
+    assert env.observation_space.contains(obs)
+
+
+def test_direction_slices_locate_the_keys_in_the_flat_observation(make_env):
+    from gymnasium import spaces
+
+    env = PushDirectionObservation(make_env(scenario="coworker_reach", observe_parts=3))
+    obs = _until(env, lambda o: o["part_mask"].sum() > 0)
+    flat = spaces.flatten(env.observation_space, obs)
+    (o1, c1), (o2, c2) = direction_slices(env.observation_space)
+    assert (c1, c2) == (6, 3)
+    np.testing.assert_array_equal(flat[o1 : o1 + 36], obs["link_push_direction"])
+    np.testing.assert_array_equal(flat[o2 : o2 + 18], obs["part_push_direction"])
+    with pytest.raises(ValueError, match="no push directions"):
+        direction_slices(env.unwrapped.observation_space)
+
+
+def test_the_wrapper_needs_the_state_observation(make_env):
+    with pytest.raises(ValueError, match="state observation"):
+        PushDirectionObservation(make_env(observation_mode="pixels"))

@@ -1,0 +1,119 @@
+"""avnsi_gym.operators.push_weight_policy: a policy whose mean action weighs the observed push directions, trained
+by DAgger and loaded by the policy operator."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import torch  # noqa: E402
+from gymnasium import spaces  # noqa: E402
+
+from avnsi_gym.config import ConfigError  # noqa: E402
+from avnsi_gym.envs.push_directions import PushDirectionObservation  # noqa: E402
+from avnsi_gym.experiments.train import load_train_config, run_training  # noqa: E402
+from avnsi_gym.operators import make_operator  # noqa: E402
+from avnsi_gym.operators.push_weight_policy import PushWeightPolicy  # noqa: E402
+from tests.helpers import write_yaml  # noqa: E402
+from tests.test_imitation import STEPS, TINY  # noqa: E402
+
+PUSH = dict(TINY, policy="PushWeightPolicy")
+
+
+def _policy(slices=((2, 2),), dim=20) -> PushWeightPolicy:
+    box = spaces.Box(-1.0, 1.0, (dim,), np.float32)
+    act = spaces.Box(-1.0, 1.0, (6,), np.float32)
+    return PushWeightPolicy(box, act, lambda _: 1e-3, direction_slices=slices, net_arch=[8])
+
+
+def test_the_mean_action_is_a_free_term_plus_the_weighted_directions():
+    policy = _policy()
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.normal_()
+    x = torch.rand(5, 20) * 2 - 1
+    u = x[:, 2:14].reshape(5, 2, 6)
+    ex, head = policy.mlp_extractor, policy.action_net
+    with torch.no_grad():
+        h = ex.policy_net(x)
+        expected = head.free(h) + (head.weight(h)[..., None] * u).sum(1)
+        got = policy.get_distribution(x).distribution.mean
+    torch.testing.assert_close(got, expected)
+    # the weights are functions of the whole observation, the directions enter linearly once they are fixed
+    x2 = x.clone()
+    x2[:, 2:14] = 0.0
+    with torch.no_grad():
+        free = head.free(ex.policy_net(x2))
+        torch.testing.assert_close(policy.get_distribution(x2).distribution.mean, free)
+
+
+@pytest.mark.parametrize("slices", [(), ((15, 1),), ((-1, 1),), ((0, 0),), "nonsense"])
+def test_bad_direction_slices_are_refused(slices):
+    with pytest.raises(ValueError, match="direction_slices"):
+        _policy(slices)
+
+
+@pytest.fixture(scope="module")
+def push_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("push")
+    out = tmp / "run"
+    return out, run_training(write_yaml(tmp, PUSH), out, progress=False)
+
+
+def test_the_operator_computes_what_the_policy_was_trained_on(push_run, make_env):
+    out, summary = push_run
+    assert summary["samples"] == 4 * STEPS
+    assert json.loads((out / "agent.json").read_text())["push_directions"] is True
+    plain = make_env("avnsi_gym/NullSpaceReach-v0", scenario="moving_human", scenario_split="heldout")
+    seeing = PushDirectionObservation(
+        make_env("avnsi_gym/NullSpaceReach-v0", scenario="moving_human", scenario_split="heldout", observe_parts=4)
+    )
+    op = make_operator("policy", plain, path=str(out))
+    vn = op.normalizer.vec_normalize
+    obs, info = plain.reset(seed=3)
+    trained_obs, _ = seeing.reset(seed=3)
+    seen = False  # some direction was non-zero: the comparison covered them
+    for _ in range(STEPS):
+        x = spaces.flatten(seeing.observation_space, trained_obs).astype(np.float32)  # as DAgger stored it
+        np.testing.assert_array_equal(op.preprocess(obs), vn.normalize_obs(x).astype(np.float32))
+        a = op.act(obs, info)
+        seen |= bool(np.abs(trained_obs["part_push_direction"]).max() > 0)
+        obs, _, _, _, info = plain.step(a)
+        trained_obs = seeing.step(a)[0]
+    for offset, count in op.model.policy.direction_slices:  # the directions reach the policy unnormalised
+        np.testing.assert_array_equal(vn.obs_rms.mean[offset : offset + 6 * count], 0.0)
+        np.testing.assert_allclose(vn.obs_rms.var[offset : offset + 6 * count] + vn.epsilon, 1.0)
+    assert seen
+
+
+@pytest.mark.parametrize(
+    "patch, key",
+    [
+        ({"residual": {"base": "repulsive"}}, "residual.base"),
+        ({"algo": "PPO", "imitation": {}}, "normalize"),
+        ({"algo": "bc", "imitation": {"expert": "some/dataset-v0", "rounds": 1}}, "imitation.expert"),
+    ],
+)
+def test_bad_push_weight_config_names_the_key(tmp_path, patch, key):
+    with pytest.raises(ConfigError) as exc:
+        load_train_config(write_yaml(tmp_path, dict(PUSH, **patch), name="bad.yaml"))
+    assert "bad.yaml" in str(exc.value) and key in str(exc.value)
+
+
+def test_the_fast_decision_is_what_predict_returns(push_run, make_env):
+    from avnsi_gym.operators.push_weight_policy import NumpyPushWeightMean
+
+    out, _ = push_run
+    env = make_env("avnsi_gym/NullSpaceReach-v0", scenario="moving_human", scenario_split="heldout")
+    op = make_operator("policy", env, path=str(out))
+    assert isinstance(op._mode_of, NumpyPushWeightMean)
+    obs, info = env.reset(seed=4)
+    for _ in range(STEPS):
+        x = op.preprocess(obs)
+        predicted, _ = op.model.predict(x, deterministic=True)
+        np.testing.assert_allclose(op.decide(x), np.clip(predicted, -1, 1), atol=1e-5)
+        obs, _, _, _, info = env.step(op.act(obs, info))
