@@ -4,6 +4,7 @@ by DAgger and loaded by the policy operator."""
 from __future__ import annotations
 
 import json
+import pickle
 
 import numpy as np
 import pytest
@@ -94,7 +95,8 @@ def test_the_operator_computes_what_the_policy_was_trained_on(push_run, make_env
     "patch, key",
     [
         ({"residual": {"base": "repulsive"}}, "residual.base"),
-        ({"algo": "PPO", "imitation": {}}, "normalize"),
+        ({"algo": "PPO", "imitation": {}}, "init_from"),  # RL needs statistics that keep the directions as they are
+        ({"algo": "PPO", "imitation": {}, "init_from": "some/run", "norm_reward": True}, "norm_reward"),
         ({"algo": "bc", "imitation": {"expert": "some/dataset-v0", "rounds": 1}}, "imitation.expert"),
     ],
 )
@@ -117,3 +119,26 @@ def test_the_fast_decision_is_what_predict_returns(push_run, make_env):
         predicted, _ = op.model.predict(x, deterministic=True)
         np.testing.assert_allclose(op.decide(x), np.clip(predicted, -1, 1), atol=1e-5)
         obs, _, _, _, info = env.step(op.act(obs, info))
+
+
+def test_ppo_continues_a_push_run_with_its_statistics_fixed(push_run, tmp_path):
+    """PPO from a dagger PushWeightPolicy run updates the weights and never the observation statistics (running ones
+    would rescale the push directions the policy sums); its agent folder loads as a push agent."""
+    from stable_baselines3 import PPO
+
+    out, _ = push_run
+    cfg = dict(PUSH, algo="PPO", n_envs=1, total_timesteps=128, init_from=str(out), norm_reward=False,
+               eval={"scenarios": []})  # fmt: skip
+    cfg["hyperparams"] = {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "learning_rate": 1e-3}
+    run_training(write_yaml(tmp_path, cfg), tmp_path / "ppo", progress=False)
+    with open(out / "vecnormalize.pkl", "rb") as fh:
+        before = pickle.load(fh)
+    with open(tmp_path / "ppo" / "vecnormalize.pkl", "rb") as fh:
+        after = pickle.load(fh)
+    np.testing.assert_array_equal(after.obs_rms.mean, before.obs_rms.mean)
+    np.testing.assert_array_equal(after.obs_rms.var, before.obs_rms.var)
+    src = PPO.load(out / "model.zip", device="cpu").policy.state_dict()
+    got = PPO.load(tmp_path / "ppo" / "model.zip", device="cpu").policy
+    assert isinstance(got, PushWeightPolicy)
+    assert any(not torch.equal(src[k], v) for k, v in got.state_dict().items())  # it did learn
+    assert json.loads((tmp_path / "ppo" / "agent.json").read_text())["push_directions"] is True

@@ -148,6 +148,12 @@ class TrainConfig:
     #: statistics a new PPO / SAC run starts from ("" = fresh weights)
     init_from: str = ""
 
+    @property
+    def frozen_statistics(self) -> bool:
+        """RL on a ``PushWeightPolicy`` with ``normalize``: the observation statistics are ``init_from``'s, never
+        updated (running statistics would rescale the push directions the policy sums)."""
+        return self.policy == "PushWeightPolicy" and self.normalize and self.algo.upper() not in IMITATION_ALGOS
+
     def validate(self) -> None:
         if self.algo.upper() not in ALGOS:
             raise ConfigError(f"key 'algo' must be one of {', '.join(a.lower() for a in ALGOS)}, got {self.algo!r}")
@@ -159,12 +165,16 @@ class TrainConfig:
             raise ConfigError("key 'policy': a residual agent ('residual.base') needs 'MlpPolicy' (flat observations)")
         if self.policy == "PushWeightPolicy" and self.residual.base != "none":
             raise ConfigError("key 'policy': 'PushWeightPolicy' acts alone; it takes no 'residual.base'")
-        if self.policy == "PushWeightPolicy" and self.normalize and self.algo.upper() not in ("BC", "DAGGER"):
+        if self.frozen_statistics and not self.init_from:
             # VecNormalize's running statistics would rescale the push directions the policy sums
             raise ConfigError(
-                "key 'normalize': 'PushWeightPolicy' trained by RL needs 'normalize: false' (bc / dagger keep the "
-                "push directions out of their fixed statistics)"
+                "key 'normalize': 'PushWeightPolicy' trained by RL takes its observation statistics from "
+                "'init_from' (a bc / dagger run, whose statistics keep the push directions as they are) and keeps "
+                "them fixed; give 'init_from' or set 'normalize: false'"
             )
+        if self.frozen_statistics and self.norm_reward:
+            raise ConfigError("key 'norm_reward': 'PushWeightPolicy' trained by RL keeps its statistics fixed, so "
+                              "it cannot normalise rewards; set 'norm_reward: false'")  # fmt: skip
         if not self.scenarios:
             raise ConfigError("key 'scenarios' must list at least one scenario")
 
@@ -625,7 +635,7 @@ def _build_model(cfg: LoadedConfig, out: Path, checkpoint: tuple[Path, Path | No
             if vn_path is None:
                 raise ValueError(f"--resume: checkpoint {str(model_path)!r} has no VecNormalize statistics beside it")
             venv = VecNormalize.load(str(vn_path), venv)
-            venv.training = True
+            venv.training = not tc.frozen_statistics
         try:
             model = algo.load(str(model_path), env=venv, device="cpu", tensorboard_log=tb)
         except Exception as exc:
@@ -689,13 +699,17 @@ def _init_statistics(cfg: LoadedConfig, venv: Any) -> Any:
     from stable_baselines3.common.vec_env import VecNormalize
 
     src = Path(cfg.train.init_from).expanduser() / "vecnormalize.pkl"
+    if cfg.train.frozen_statistics and not src.is_file():
+        raise ValueError(f"init_from: {str(src)!r} does not exist; a PushWeightPolicy trained by RL with 'normalize' "
+                         "keeps init_from's observation statistics fixed")  # fmt: skip
     if not isinstance(venv, VecNormalize) or not src.is_file():
         return venv
     loaded = VecNormalize.load(str(src), venv.venv)
     if loaded.obs_rms.mean.shape != venv.observation_space.shape:
         raise ValueError(f"init_from: {str(src)!r} has statistics of shape {loaded.obs_rms.mean.shape}, the env "
                          f"{venv.observation_space.shape}")  # fmt: skip
-    loaded.training, loaded.norm_reward, loaded.clip_obs = True, venv.norm_reward, venv.clip_obs
+    loaded.norm_reward, loaded.clip_obs = venv.norm_reward, venv.clip_obs
+    loaded.training = not cfg.train.frozen_statistics
     return loaded
 
 
