@@ -77,19 +77,33 @@ def test_without_a_path_the_shipped_agent_is_loaded(env):
     assert a.shape == (6,) and a.dtype == np.float32 and np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0)
 
 
-def test_shipped_agent_acts_on_the_base_it_was_trained_with(env):
-    """agent.json's residual base and its config are the ones of the shipped training config, and the loaded
-    operator's base has exactly that operator config."""
+def test_default_agent_is_the_standalone_push_weight_network(env):
+    """The default agent acts alone (no base operator) and computes the keys it was trained on itself: the env
+    observes neither parts nor push directions."""
+    from avnsi_gym.operators.policy import default_agent_dir
+    from avnsi_gym.operators.push_weight_policy import PushWeightPolicy
+
+    op = make_operator("policy", env)
+    assert op.path == default_agent_dir("dagger_push") / "model.zip"
+    assert op.base is None and op.residual_base == "none"
+    assert isinstance(op.model.policy, PushWeightPolicy)
+    assert op.push is not None and op.parts is op.push.parts  # one nearest-parts search per tick for both
+    assert not any(k.startswith("part_") or k.endswith("push_direction") for k in env.observation_space.spaces)
+
+
+def test_residual_agent_acts_on_the_base_it_was_trained_with(env):
+    """agents/residual_ppo: agent.json's residual base and its config are the ones of its training config, and the
+    loaded operator's base has exactly that operator config."""
     import yaml
 
     from avnsi_gym.operators.policy import default_agent_dir
 
-    folder = default_agent_dir()
+    folder = default_agent_dir("residual_ppo")
     residual = yaml.safe_load((folder / "config.yaml").read_text())["residual"]
     trained_on = residual.get("base_config") or None
     agent = json.loads((folder / "agent.json").read_text())
     assert agent["residual_base"] == residual["base"] and agent["residual_base_config"] == trained_on
-    op = make_operator("policy", env)
+    op = make_operator("policy", env, path=folder)
     assert op.residual_base == residual["base"] == "planner" and op.residual_base_config == trained_on
     kwargs = {} if trained_on is None else {"config": trained_on}
     assert op.base.config == make_operator(residual["base"], env, **kwargs).config

@@ -29,7 +29,8 @@ def test_wheel_contains_assets_and_configs(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     assert "avnsi_gym/_assets/ur5/ur5.urdf" in names
     assert "avnsi_gym/_assets/marker/marker_plate.obj" in names
-    assert "avnsi_gym/_agents/residual_ppo/model.zip" in names  # the shipped surrogate operator
+    assert "avnsi_gym/_agents/dagger_push/model.zip" in names  # the default surrogate operator
+    assert "avnsi_gym/_agents/residual_ppo/model.zip" in names
     assert "avnsi_gym/sensing/render.py" in names
     for cfg in (
         "controller/default.yaml",

@@ -22,7 +22,7 @@ the source tree's ``agents``).
 and the intent is
 ``clip(a_r + s * a, -1, 1)``; :class:`ResidualWrapper` does the same around an env for training.
 ``residual_base_config`` (``agent.json``'s key of the same name) names the base's operator config, so an
-agent acts on the base it was trained with (None: the operator's default config; the shipped agent's).
+agent acts on the base it was trained with (None: the operator's default config; ``agents/residual_ppo``'s).
 
 stable-baselines3 (and torch) are imported when the operator is built, not when
 ``avnsi_gym`` is imported.
@@ -48,7 +48,7 @@ ALGOS = ("PPO", "SAC", "TD3", "A2C")
 #: operators a residual agent can act on top of (each takes ``config=``, a preset name or path)
 RESIDUAL_BASES = ("none", "repulsive", "planner")
 #: the agent shipped in agents/<name>/ and loaded when no path is given
-DEFAULT_AGENT = "residual_ppo"
+DEFAULT_AGENT = "dagger_push"
 _PACKAGE_DIR = Path(__file__).resolve().parent.parent
 
 
