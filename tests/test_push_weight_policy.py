@@ -97,6 +97,7 @@ def test_the_operator_computes_what_the_policy_was_trained_on(push_run, make_env
         ({"residual": {"base": "repulsive"}}, "residual.base"),
         ({"algo": "PPO", "imitation": {}}, "init_from"),  # RL needs statistics that keep the directions as they are
         ({"algo": "PPO", "imitation": {}, "init_from": "some/run", "norm_reward": True}, "norm_reward"),
+        ({"algo": "SAC", "imitation": {}, "normalize": False}, "policy"),
         ({"algo": "bc", "imitation": {"expert": "some/dataset-v0", "rounds": 1}}, "imitation.expert"),
     ],
 )

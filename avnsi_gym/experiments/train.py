@@ -165,6 +165,9 @@ class TrainConfig:
             raise ConfigError("key 'policy': a residual agent ('residual.base') needs 'MlpPolicy' (flat observations)")
         if self.policy == "PushWeightPolicy" and self.residual.base != "none":
             raise ConfigError("key 'policy': 'PushWeightPolicy' acts alone; it takes no 'residual.base'")
+        if self.policy == "PushWeightPolicy" and self.algo.upper() not in ("PPO", *IMITATION_ALGOS):
+            raise ConfigError(f"key 'policy': 'PushWeightPolicy' is an actor-critic policy for PPO (or bc / dagger), "
+                              f"not {self.algo}")  # fmt: skip
         if self.frozen_statistics and not self.init_from:
             # VecNormalize's running statistics would rescale the push directions the policy sums
             raise ConfigError(
