@@ -12,6 +12,7 @@ from avnsi_gym.envs.push_directions import (
     PushDirectionObservation,
     direction_slices,
     link_point_jacobians,
+    profile_index,
 )
 
 SCALE = 2.0 * PUSH_DAMPING_M
@@ -95,6 +96,24 @@ def test_direction_slices_locate_the_keys_in_the_flat_observation(make_env):
     np.testing.assert_array_equal(flat[o2 : o2 + 18], obs["part_push_direction"])
     with pytest.raises(ValueError, match="no push directions"):
         direction_slices(env.unwrapped.observation_space)
+
+
+def test_profile_index_reads_each_pushs_distance_and_approach_speed(make_env):
+    from gymnasium import spaces
+
+    env = PushDirectionObservation(make_env(scenario="coworker_reach", observe_parts=3))
+    obs = _until(env, lambda o: o["part_mask"].sum() > 0)
+    flat = spaces.flatten(env.observation_space, obs)
+    rows = np.array(profile_index(env.observation_space))
+    phi = np.where(rows == -1, 0.0, np.where(rows == -2, 1.0, flat[np.maximum(rows, 0)]))  # -1: 0, -2: 1
+    assert phi.shape == (6 + 3, 3)
+    np.testing.assert_array_equal(phi[:6, 0], obs["link_obstacle_distance_m"])
+    np.testing.assert_array_equal(phi[:6, 1:], 0.0)  # a link's nearest point: no approach speed, not a part
+    np.testing.assert_array_equal(phi[6:, 0], obs["part_distance_m"])
+    np.testing.assert_array_equal(phi[6:, 1], obs["part_approach_speed_m_s"])
+    np.testing.assert_array_equal(phi[6:, 2], 1.0)
+    with pytest.raises(ValueError, match="no push directions"):
+        profile_index(env.unwrapped.observation_space)
 
 
 def test_the_wrapper_needs_the_state_observation(make_env):

@@ -52,6 +52,31 @@ def test_the_mean_action_is_a_free_term_plus_the_weighted_directions():
         torch.testing.assert_close(policy.get_distribution(x2).distribution.mean, free)
 
 
+def test_the_profile_adds_one_shared_function_of_each_pushs_features():
+    box = spaces.Box(-1.0, 1.0, (20,), np.float32)
+    act = spaces.Box(-1.0, 1.0, (6,), np.float32)
+    rows = [[0, -1, -1], [1, 15, -2]]  # push 1: distance x0; push 2: distance x1, approach speed x15, a part
+    policy = PushWeightPolicy(box, act, lambda _: 1e-3, direction_slices=[(2, 2)], profile_index=rows, net_arch=[8])
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.normal_(std=0.5)
+    x = torch.rand(5, 20) * 2 - 1
+    head = policy.action_net
+    phi = torch.stack([torch.stack([x[:, 0], 0 * x[:, 0], 0 * x[:, 0]], -1),
+                       torch.stack([x[:, 1], x[:, 15], 1 + 0 * x[:, 0]], -1)], 1)  # fmt: skip
+    with torch.no_grad():
+        h = policy.mlp_extractor.policy_net(x)
+        w = head.weight(h) + head.profile(phi)[..., 0]  # the same g for both pushes
+        expected = head.free(h) + (w[..., None] * x[:, 2:14].reshape(5, 2, 6)).sum(1)
+        torch.testing.assert_close(policy.get_distribution(x).distribution.mean, expected)
+        fast = policy.numpy_mean_action()
+        for row in range(5):
+            np.testing.assert_allclose(fast(x[row].numpy()), expected[row].numpy(), rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(policy.raw_observation_index(), [0, 1, *range(2, 14), 15])  # directions, features
+    with pytest.raises(ValueError, match="profile_index"):
+        PushWeightPolicy(box, act, lambda _: 1e-3, direction_slices=[(2, 2)], profile_index=rows[:1])
+
+
 @pytest.mark.parametrize("slices", [(), ((15, 1),), ((-1, 1),), ((0, 0),), "nonsense"])
 def test_bad_direction_slices_are_refused(slices):
     with pytest.raises(ValueError, match="direction_slices"):
@@ -98,6 +123,7 @@ def test_the_operator_computes_what_the_policy_was_trained_on(push_run, make_env
         ({"algo": "PPO", "imitation": {}}, "init_from"),  # RL needs statistics that keep the directions as they are
         ({"algo": "PPO", "imitation": {}, "init_from": "some/run", "norm_reward": True}, "norm_reward"),
         ({"algo": "SAC", "imitation": {}, "normalize": False}, "policy"),
+        ({"policy_kwargs": {"push_profile": "yes"}}, "policy_kwargs.push_profile"),
         ({"algo": "bc", "imitation": {"expert": "some/dataset-v0", "rounds": 1}}, "imitation.expert"),
     ],
 )
@@ -143,3 +169,34 @@ def test_ppo_continues_a_push_run_with_its_statistics_fixed(push_run, tmp_path):
     assert isinstance(got, PushWeightPolicy)
     assert any(not torch.equal(src[k], v) for k, v in got.state_dict().items())  # it did learn
     assert json.loads((tmp_path / "ppo" / "agent.json").read_text())["push_directions"] is True
+
+
+def test_a_profile_run_keeps_its_features_raw_and_decides_in_numpy(tmp_path, make_env):
+    """DAgger into a PushWeightPolicy with the shared profile: the profile's features stay out of the statistics as
+    the directions do, and the operator's numpy decision is the model's; push_profile needs a PushWeightPolicy."""
+    from avnsi_gym.envs.push_directions import profile_index
+    from avnsi_gym.operators.push_weight_policy import NumpyPushWeightMean
+
+    cfg = dict(PUSH, policy_kwargs={"net_arch": [16, 16], "push_profile": True})
+    cfg["imitation"] = dict(PUSH["imitation"], rounds=1)
+    out = tmp_path / "run"
+    run_training(write_yaml(tmp_path, cfg), out, progress=False)
+    env = make_env("avnsi_gym/NullSpaceReach-v0", scenario="moving_human", scenario_split="heldout")
+    op = make_operator("policy", env, path=str(out))
+    assert isinstance(op._mode_of, NumpyPushWeightMean) and op._mode_of.profile is not None
+    vn = op.normalizer.vec_normalize
+    seeing = PushDirectionObservation(
+        make_env("avnsi_gym/NullSpaceReach-v0", scenario="moving_human", scenario_split="heldout", observe_parts=4)
+    )
+    rows = np.array(profile_index(seeing.observation_space))
+    features = rows[rows >= 0]
+    np.testing.assert_array_equal(vn.obs_rms.mean[features], 0.0)
+    np.testing.assert_allclose(vn.obs_rms.var[features] + vn.epsilon, 1.0)
+    obs, info = env.reset(seed=4)
+    for _ in range(STEPS):
+        x = op.preprocess(obs)
+        predicted, _ = op.model.predict(x, deterministic=True)
+        np.testing.assert_allclose(op.decide(x), np.clip(predicted, -1, 1), atol=1e-5)
+        obs, _, _, _, info = env.step(op.act(obs, info))
+    with pytest.raises(ConfigError, match="push_profile"):
+        load_train_config(write_yaml(tmp_path, dict(cfg, policy="MlpPolicy"), name="mlp.yaml"))

@@ -197,3 +197,38 @@ def direction_slices(obs_space: spaces.Dict) -> list[tuple[int, int]]:
     if not out:
         raise ValueError(f"the observation has no push directions (keys {', '.join(PUSH_KEYS[:2])})")
     return out
+
+
+#: per push, the raw observation values the shared push profile of a ``PushWeightPolicy`` reads: the distance to what
+#: is pushed away from [m], its approach speed [m/s] (0 for a link's nearest obstacle point) and 1 for a part's push
+PROFILE_FEATURES = ("distance_m", "approach_speed_m_s", "is_part")
+#: :func:`profile_index`'s entries for the constants 0 and 1 (not observation values)
+PROFILE_ZERO, PROFILE_ONE = -1, -2
+
+
+def profile_index(obs_space: spaces.Dict) -> list[list[int]]:
+    """Per push direction, in :func:`direction_slices`' order, where its :data:`PROFILE_FEATURES` lie in
+    ``spaces.flatten(obs_space, obs)`` (:data:`PROFILE_ZERO` / :data:`PROFILE_ONE` for a constant): a link's push
+    reads ``link_obstacle_distance_m``, a part's ``part_distance_m`` and ``part_approach_speed_m_s``. ValueError if a
+    key it needs is missing."""
+    offsets, offset = {}, 0
+    for key, sub in obs_space.spaces.items():
+        offsets[key] = offset
+        offset += spaces.flatdim(sub)
+    rows: list[list[int]] = []
+    for key, sub in obs_space.spaces.items():  # direction_slices' order
+        count = spaces.flatdim(sub) // ur5.N_JOINTS if key in PUSH_KEYS[:2] else 0
+        if not count:
+            continue
+        needs = ("link_obstacle_distance_m",) if key == "link_push_direction" else ("part_distance_m", PUSH_KEYS[2])
+        missing = [k for k in needs if k not in offsets]
+        if missing:
+            raise ValueError(f"the push profile of {key!r} needs the observation key(s) {', '.join(missing)}")
+        for i in range(count):
+            if key == "link_push_direction":
+                rows.append([offsets[needs[0]] + i, PROFILE_ZERO, PROFILE_ZERO])
+            else:
+                rows.append([offsets[needs[0]] + i, offsets[needs[1]] + i, PROFILE_ONE])
+    if not rows:
+        raise ValueError(f"the observation has no push directions (keys {', '.join(PUSH_KEYS[:2])})")
+    return rows

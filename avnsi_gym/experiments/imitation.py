@@ -306,8 +306,10 @@ class _Run:
             return
         X = np.concatenate(self.X)
         mean, var = X.mean(0).astype(float), X.var(0).astype(float)
-        for offset, count in getattr(self.model.policy, "direction_slices", ()):  # a PushWeightPolicy's: raw
-            mean[offset : offset + count * 6], var[offset : offset + count * 6] = 0.0, 1.0 - vn.epsilon
+        raw = getattr(self.model.policy, "raw_observation_index", None)  # a PushWeightPolicy's push values
+        if raw is not None:
+            index = raw()
+            mean[index], var[index] = 0.0, 1.0 - vn.epsilon
         vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = mean, var, len(X)
         self.stats_set = True
 

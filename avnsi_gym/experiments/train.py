@@ -54,7 +54,7 @@ POLICIES = ("MlpPolicy", "MultiInputPolicy", "PushWeightPolicy")
 CHECKPOINT_PREFIX = "rl_model"
 _CKPT_RE = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
 #: policy_kwargs keys accepted in the YAML (activation_fn by name)
-POLICY_KWARGS = ("net_arch", "log_std_init", "ortho_init", "activation_fn", "squash_output", "use_sde")
+POLICY_KWARGS = ("net_arch", "log_std_init", "ortho_init", "activation_fn", "squash_output", "use_sde", "push_profile")
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 
 
@@ -259,6 +259,8 @@ def load_train_config(path: str | Path) -> LoadedConfig:
         raise
     _check_hyperparams(origin, sb3_algo(cfg.algo), maps["hyperparams"])
     _check_policy_kwargs(origin, maps["policy_kwargs"])
+    if maps["policy_kwargs"].get("push_profile") and cfg.policy != "PushWeightPolicy":
+        raise ConfigError(f"{origin}: key 'policy_kwargs.push_profile' needs 'policy: PushWeightPolicy'")
     _check_env_kwargs(origin, maps["env_kwargs"])
     _check_env_ids(origin, cfg)
     loaded = LoadedConfig(cfg, maps["hyperparams"], maps["policy_kwargs"], maps["env_kwargs"], data, origin)
@@ -296,6 +298,8 @@ def _check_policy_kwargs(origin: str, policy_kwargs: dict[str, Any]) -> None:
     for k, v in policy_kwargs.items():
         if k not in POLICY_KWARGS:
             raise ConfigError(f"{origin}: unknown key 'policy_kwargs.{k}'; allowed keys: {', '.join(POLICY_KWARGS)}")
+        if k == "push_profile" and not isinstance(v, bool):
+            raise ConfigError(f"{origin}: key 'policy_kwargs.push_profile' must be true or false, got {v!r}")
         if k == "activation_fn" and v not in ACTIVATIONS:
             raise ConfigError(f"{origin}: key 'policy_kwargs.activation_fn' must be one of {', '.join(ACTIVATIONS)}")
 
@@ -429,7 +433,7 @@ def _callbacks(cfg: LoadedConfig, out: Path, eval_env, progress: bool, total: in
 def _policy_kwargs(pk: dict[str, Any]) -> dict[str, Any]:
     import torch.nn as nn
 
-    out = dict(pk)
+    out = {k: v for k, v in pk.items() if k != "push_profile"}  # push_profile: _new_model's (profile_index)
     if "activation_fn" in out:
         out["activation_fn"] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}[
             out["activation_fn"]
@@ -673,10 +677,13 @@ def _new_model(cfg: LoadedConfig, venv: Any, tb: str | None) -> Any:
     tc = cfg.train
     policy_kwargs, policy = _policy_kwargs(cfg.policy_kwargs), tc.policy
     if policy == "PushWeightPolicy":
-        from avnsi_gym.envs.push_directions import direction_slices
+        from avnsi_gym.envs.push_directions import direction_slices, profile_index
         from avnsi_gym.operators.push_weight_policy import PushWeightPolicy
 
-        policy_kwargs["direction_slices"] = direction_slices(_dict_space(cfg))
+        space = _dict_space(cfg)
+        policy_kwargs["direction_slices"] = direction_slices(space)
+        if cfg.policy_kwargs.get("push_profile"):
+            policy_kwargs["profile_index"] = profile_index(space)
         policy = PushWeightPolicy
     return _algo_class(tc.algo)(
         policy, venv, seed=tc.seed, device="cpu", verbose=0, tensorboard_log=tb, policy_kwargs=policy_kwargs,

@@ -12,6 +12,12 @@ SB3's state-independent one, so PPO can continue the policy like any other.
 ``direction_slices`` (policy kwarg, set by ``avnsi-gym train``): where the directions lie in the flat observation,
 as (offset, number of 6-vectors) per key. The directions must reach the policy unnormalised (they are unitless, in
 [-1, 1]): training keeps them out of the observation normalisation (mean 0, variance 1 there).
+
+**Shared push profile** (``profile_index``, set by ``train`` for ``policy_kwargs: {push_profile: true}``): each
+weight gains a term ``g(phi_i)`` of the push's own features ``phi_i`` (its distance, approach speed and whether it is
+a part's: :data:`avnsi_gym.envs.push_directions.PROFILE_FEATURES`), one small MLP shared by every push -- the learned
+counterpart of the ``repulsive`` field's distance profile, the same for every link and part. Its features reach the
+policy unnormalised, as the directions do.
 """
 
 from __future__ import annotations
@@ -47,37 +53,77 @@ def check_direction_slices(slices: Any, features_dim: int) -> list[tuple[int, in
     return out
 
 
-class PushWeightExtractor(MlpExtractor):
-    """SB3's MLP extractor whose policy latent also carries the push directions: ``[h, u_1, ..., u_m]``."""
+def check_profile_index(index: Any, n_directions: int, features_dim: int) -> np.ndarray:
+    """``index`` as an (n_directions, 3) int array of flat-observation positions or the constants -1 (0) / -2 (1);
+    ValueError otherwise."""
+    try:
+        out = np.asarray(index, dtype=np.int64)
+    except (TypeError, ValueError):
+        raise ValueError(f"profile_index must be rows of 3 integers, got {index!r}") from None
+    if out.shape != (n_directions, 3) or out.min() < -2 or out.max() >= features_dim:
+        raise ValueError(
+            f"profile_index must be {n_directions} rows of 3 positions in [-2, {features_dim}), got shape {out.shape}"
+        )
+    return out
 
-    def __init__(self, feature_dim: int, net_arch: Any, activation_fn: type[nn.Module], slices, device: Any = "auto"):
+
+class PushWeightExtractor(MlpExtractor):
+    """SB3's MLP extractor whose policy latent also carries the push directions (and, with a profile, each push's
+    features): ``[h, u_1, ..., u_m(, phi_1, ..., phi_m)]``."""
+
+    def __init__(self, feature_dim: int, net_arch: Any, activation_fn: type[nn.Module], slices,
+                 profile_index: np.ndarray | None = None, device: Any = "auto"):  # fmt: skip
         super().__init__(feature_dim, net_arch=net_arch, activation_fn=activation_fn, device=device)
         index = np.concatenate([np.arange(o, o + c * ur5.N_JOINTS) for o, c in slices])
         self.register_buffer("direction_index", th.as_tensor(index, dtype=th.long), persistent=False)
         self.hidden_dim_pi = self.latent_dim_pi
         self.n_directions = len(index) // ur5.N_JOINTS
         self.latent_dim_pi = self.hidden_dim_pi + len(index)
+        self.profile = profile_index is not None
+        if self.profile:
+            # positions in [x, 0, 1]: the constants -1 / -2 become the last two columns
+            padded = np.where(profile_index < 0, feature_dim + (-profile_index - 1), profile_index)
+            self.register_buffer("profile_index", th.as_tensor(padded.reshape(-1), dtype=th.long), persistent=False)
+            self.latent_dim_pi += profile_index.size
 
     def forward_actor(self, features: th.Tensor) -> th.Tensor:
-        return th.cat([self.policy_net(features), features.index_select(-1, self.direction_index)], dim=-1)
+        parts = [self.policy_net(features), features.index_select(-1, self.direction_index)]
+        if self.profile:
+            ones = th.ones_like(features[..., :1])
+            padded = th.cat([features, ones * 0.0, ones], dim=-1)
+            parts.append(padded.index_select(-1, self.profile_index))
+        return th.cat(parts, dim=-1)
 
     def forward(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         return self.forward_actor(features), self.forward_critic(features)
 
 
-class PushWeightHead(nn.Module):
-    """From the latent ``[h, u_1..u_m]``: ``free(h) + sum_i weight(h)_i u_i`` (6 values)."""
+#: hidden units of the shared push profile ``g``
+PROFILE_HIDDEN = 32
 
-    def __init__(self, hidden_dim: int, n_directions: int):
+
+class PushWeightHead(nn.Module):
+    """From the latent ``[h, u_1..u_m(, phi_1..phi_m)]``: ``free(h) + sum_i (weight(h)_i (+ g(phi_i))) u_i``
+    (6 values); ``g`` (with ``profile``) is a tanh MLP shared by every push."""
+
+    def __init__(self, hidden_dim: int, n_directions: int, profile: bool = False):
         super().__init__()
         self.hidden_dim, self.n_directions = hidden_dim, n_directions
         self.free = nn.Linear(hidden_dim, ur5.N_JOINTS)
         self.weight = nn.Linear(hidden_dim, n_directions)
+        self.profile = (
+            nn.Sequential(nn.Linear(3, PROFILE_HIDDEN), nn.Tanh(), nn.Linear(PROFILE_HIDDEN, 1)) if profile else None
+        )
 
     def forward(self, latent: th.Tensor) -> th.Tensor:
-        h, u = latent[..., : self.hidden_dim], latent[..., self.hidden_dim :]
-        u = u.reshape(*u.shape[:-1], self.n_directions, ur5.N_JOINTS)
-        return self.free(h) + (self.weight(h).unsqueeze(-1) * u).sum(-2)
+        m, n = self.n_directions, ur5.N_JOINTS
+        h, u = latent[..., : self.hidden_dim], latent[..., self.hidden_dim : self.hidden_dim + m * n]
+        u = u.reshape(*u.shape[:-1], m, n)
+        w = self.weight(h)
+        if self.profile is not None:
+            phi = latent[..., self.hidden_dim + m * n :].reshape(*latent.shape[:-1], m, 3)
+            w = w + self.profile(phi).squeeze(-1)
+        return self.free(h) + (w.unsqueeze(-1) * u).sum(-2)
 
 
 class NumpyPushWeightMean:
@@ -85,8 +131,10 @@ class NumpyPushWeightMean:
     to float32 rounding)."""
 
     def __init__(self, hidden: list, free: tuple[np.ndarray, np.ndarray], weight: tuple[np.ndarray, np.ndarray],
-                 direction_index: np.ndarray):  # fmt: skip
+                 direction_index: np.ndarray, profile: list | None = None,
+                 profile_index: np.ndarray | None = None):  # fmt: skip
         self.hidden, self.free, self.weight, self.direction_index = hidden, free, weight, direction_index
+        self.profile, self.profile_index = profile, profile_index  # the shared g's layers; (m * 3,) in [x, 0, 1]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=np.float32).reshape(-1)
@@ -96,30 +144,55 @@ class NumpyPushWeightMean:
             if activation is not None:
                 h = activation(h)
         u = x[self.direction_index].reshape(-1, ur5.N_JOINTS)
-        return h @ self.free[0] + self.free[1] + (h @ self.weight[0] + self.weight[1]) @ u
+        weights = h @ self.weight[0] + self.weight[1]
+        if self.profile is not None:
+            g = np.concatenate([x, np.array([0.0, 1.0], np.float32)])[self.profile_index].reshape(-1, 3)
+            for w, b, activation in self.profile:
+                g = g @ w + b
+                if activation is not None:
+                    g = activation(g)
+            weights = weights + g[:, 0]
+        return h @ self.free[0] + self.free[1] + weights @ u
 
 
 class PushWeightPolicy(ActorCriticPolicy):
     """:class:`~stable_baselines3.common.policies.ActorCriticPolicy` with :class:`PushWeightHead` as its action net
     (see the module docstring). ``direction_slices``: the push directions' (offset, count) in the flat observation."""
 
-    def __init__(self, *args: Any, direction_slices: Sequence[Sequence[int]] = (), **kwargs: Any):
+    def __init__(self, *args: Any, direction_slices: Sequence[Sequence[int]] = (),
+                 profile_index: Sequence[Sequence[int]] | None = None, **kwargs: Any):  # fmt: skip
         self.direction_slices = [tuple(s) for s in direction_slices]
+        self.profile_index = None if profile_index is None else [list(map(int, r)) for r in profile_index]
         super().__init__(*args, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
         self.direction_slices = check_direction_slices(self.direction_slices, self.features_dim)
+        n_directions = sum(c for _, c in self.direction_slices)
+        profile = None
+        if self.profile_index is not None:
+            profile = check_profile_index(self.profile_index, n_directions, self.features_dim)
         self.mlp_extractor = PushWeightExtractor(
-            self.features_dim, self.net_arch, self.activation_fn, self.direction_slices, device=self.device
+            self.features_dim, self.net_arch, self.activation_fn, self.direction_slices, profile, device=self.device
         )
 
     def _build(self, lr_schedule: Any) -> None:
         super()._build(lr_schedule)
         ex = self.mlp_extractor
-        self.action_net = PushWeightHead(ex.hidden_dim_pi, ex.n_directions)
+        self.action_net = PushWeightHead(ex.hidden_dim_pi, ex.n_directions, profile=ex.profile)
         if self.ortho_init:  # as SB3 initialises its action net: small outputs at the start
             self.action_net.apply(partial(self.init_weights, gain=0.01))
+            if self.action_net.profile is not None:  # g's hidden layer at full gain, so that g can learn a shape
+                self.init_weights(self.action_net.profile[0], gain=1.0)
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    def raw_observation_index(self) -> np.ndarray:
+        """The flat-observation positions that must reach the policy unnormalised: the push directions and the
+        profile's features."""
+        raw = [np.arange(o, o + c * ur5.N_JOINTS) for o, c in self.direction_slices]
+        if self.profile_index is not None:
+            index = np.asarray(self.profile_index).reshape(-1)
+            raw.append(index[index >= 0])
+        return np.unique(np.concatenate(raw))
 
     def numpy_mean_action(self) -> NumpyPushWeightMean | None:
         """The mean action in float32 numpy (the ``policy`` operator's fast path for one observation at a time);
@@ -135,7 +208,15 @@ class PushWeightPolicy(ActorCriticPolicy):
         if hidden is None or heads is None:
             return None
         index = self.mlp_extractor.direction_index.cpu().numpy()
-        return NumpyPushWeightMean(hidden, heads[0][:2], heads[1][:2], index)
+        if self.action_net.profile is None:
+            return NumpyPushWeightMean(hidden, heads[0][:2], heads[1][:2], index)
+        profile = NumpyMeanAction.layers_of(self.action_net.profile)
+        if profile is None:
+            return None
+        # in numpy the observation is padded with [0, 1]: the same positions as in torch's padded features
+        profile_index = self.mlp_extractor.profile_index.cpu().numpy()
+        return NumpyPushWeightMean(hidden, heads[0][:2], heads[1][:2], index, profile, profile_index)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        return {**super()._get_constructor_parameters(), "direction_slices": self.direction_slices}
+        return {**super()._get_constructor_parameters(), "direction_slices": self.direction_slices,
+                "profile_index": self.profile_index}  # fmt: skip
