@@ -140,7 +140,7 @@ def test_resume_of_a_finished_run_is_refused(trained, tmp_path):
 
 def test_shipped_presets_load_by_name_and_empty_files_are_refused(tmp_path):
     assert load_train_config("ppo").train.algo == "PPO"
-    presets = "dagger, dagger_clairvoyant, dagger_push, ppo, ppo_from_dagger, sac"
+    presets = "dagger, dagger_clairvoyant, dagger_push, ppo, ppo_from_dagger, ppo_from_dagger_push, sac"
     with pytest.raises(ConfigError, match=f"'nosuch' does not exist.*shipped presets: {presets}"):
         load_train_config("nosuch")
     empty = tmp_path / "empty.yaml"
