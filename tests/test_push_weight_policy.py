@@ -133,6 +133,16 @@ def test_bad_push_weight_config_names_the_key(tmp_path, patch, key):
     assert "bad.yaml" in str(exc.value) and key in str(exc.value)
 
 
+def _assert_the_fast_decision_is_predicts(op, env) -> None:
+    """Along an episode the operator drives: its numpy decision is SB3's deterministic predict (clipped)."""
+    obs, info = env.reset(seed=4)
+    for _ in range(STEPS):
+        x = op.preprocess(obs)
+        predicted, _ = op.model.predict(x, deterministic=True)
+        np.testing.assert_allclose(op.decide(x), np.clip(predicted, -1, 1), atol=1e-5)
+        obs, _, _, _, info = env.step(op.act(obs, info))
+
+
 def test_the_fast_decision_is_what_predict_returns(push_run, make_env):
     from avnsi_gym.operators.push_weight_policy import NumpyPushWeightMean
 
@@ -140,12 +150,7 @@ def test_the_fast_decision_is_what_predict_returns(push_run, make_env):
     env = make_env("avnsi_gym/NullSpaceReach-v0", scenario="moving_human", scenario_split="heldout")
     op = make_operator("policy", env, path=str(out))
     assert isinstance(op._mode_of, NumpyPushWeightMean)
-    obs, info = env.reset(seed=4)
-    for _ in range(STEPS):
-        x = op.preprocess(obs)
-        predicted, _ = op.model.predict(x, deterministic=True)
-        np.testing.assert_allclose(op.decide(x), np.clip(predicted, -1, 1), atol=1e-5)
-        obs, _, _, _, info = env.step(op.act(obs, info))
+    _assert_the_fast_decision_is_predicts(op, env)
 
 
 def test_ppo_continues_a_push_run_with_its_statistics_fixed(push_run, tmp_path):
@@ -192,11 +197,6 @@ def test_a_profile_run_keeps_its_features_raw_and_decides_in_numpy(tmp_path, mak
     features = rows[rows >= 0]
     np.testing.assert_array_equal(vn.obs_rms.mean[features], 0.0)
     np.testing.assert_allclose(vn.obs_rms.var[features] + vn.epsilon, 1.0)
-    obs, info = env.reset(seed=4)
-    for _ in range(STEPS):
-        x = op.preprocess(obs)
-        predicted, _ = op.model.predict(x, deterministic=True)
-        np.testing.assert_allclose(op.decide(x), np.clip(predicted, -1, 1), atol=1e-5)
-        obs, _, _, _, info = env.step(op.act(obs, info))
+    _assert_the_fast_decision_is_predicts(op, env)
     with pytest.raises(ConfigError, match="push_profile"):
         load_train_config(write_yaml(tmp_path, dict(cfg, policy="MlpPolicy"), name="mlp.yaml"))
