@@ -116,6 +116,50 @@ def test_profile_index_reads_each_pushs_distance_and_approach_speed(make_env):
         profile_index(env.unwrapped.observation_space)
 
 
+def test_look_ahead_rows_are_the_parts_own_when_nothing_moves_and_shift_with_the_velocity(make_env, monkeypatch):
+    """With every part's velocity zero the look-ahead rows repeat the present ones (direction and distance); with the
+    true velocities, a part's distance a time tau ahead is that of its capsule moved by v tau."""
+    ahead = (1.0, 2.5)
+    env = PushDirectionObservation(
+        make_env(scenario="moving_human", scenario_split="heldout", observe_parts=3), ahead_s=ahead
+    )
+    obs = _until(env, lambda o: np.abs(o["part_approach_speed_m_s"]).max() > 0.05)
+    assert env.observation_space.contains(obs)
+    assert obs["part_ahead_push_direction"].shape == (3 * 2 * 6,) and obs["part_ahead_distance_m"].shape == (6,)
+    base, push = env.unwrapped, env.push
+    # moved by v tau: the distance the parts' own search gives for a capsule there
+    parts, t, q = base.scene.watched, base.t_s, np.asarray(base.world.q, dtype=float)
+    order = push.parts.nearest(parts, t, q)[0]
+    for j, i in enumerate(order.tolist()):
+        centre, half, radius = parts[i].capsule_m(t)
+        v = parts[i].point_velocity_m_s(t, centre)
+        for a, tau in enumerate(ahead):
+            cap = (centre + v * tau, half, radius)
+            moved = type("Moved", (), {"capsule_m": lambda self, _t, cap=cap: cap})()
+            d = NearestParts(1, base.observe_parts_radius_m).nearest([moved], t, q)[1]
+            expected = d[0] if len(d) else base.observe_parts_radius_m
+            assert obs["part_ahead_distance_m"][j * 2 + a] == pytest.approx(expected, abs=1e-5)
+    for part in parts:  # nothing moves: tau changes nothing
+        monkeypatch.setattr(part, "point_velocity_m_s", lambda _t, _p: np.zeros(3))
+    push.parts.forget()
+    still = push(env)
+    rows = still["part_ahead_push_direction"].reshape(3, 2, 6)
+    for a in range(2):
+        np.testing.assert_allclose(rows[:, a], still["part_push_direction"].reshape(3, 6), atol=1e-6)
+    mask = obs["part_mask"].astype(bool)
+    np.testing.assert_allclose(still["part_ahead_distance_m"].reshape(3, 2)[mask, 0], obs["part_distance_m"][mask],
+                               atol=1e-5)  # fmt: skip
+
+
+@pytest.mark.parametrize(("ahead", "count", "match"), [((0.0,), 3, r"\(0, 10\]"), ((11.0,), 3, r"\(0, 10\]"),
+                                                       ("x", 3, "ahead_s"), ((1.0,), 0, "observed parts")])  # fmt: skip
+def test_bad_look_ahead_times_are_refused(ahead, count, match):
+    from avnsi_gym.envs.push_directions import PushDirections
+
+    with pytest.raises(ValueError, match=match):
+        PushDirections(count, 1.5, ahead)
+
+
 def test_the_wrapper_needs_the_state_observation(make_env):
     with pytest.raises(ValueError, match="state observation"):
         PushDirectionObservation(make_env(observation_mode="pixels"))

@@ -200,3 +200,34 @@ def test_a_profile_run_keeps_its_features_raw_and_decides_in_numpy(tmp_path, mak
     _assert_the_fast_decision_is_predicts(op, env)
     with pytest.raises(ConfigError, match="push_profile"):
         load_train_config(write_yaml(tmp_path, dict(cfg, policy="MlpPolicy"), name="mlp.yaml"))
+
+
+def test_a_look_ahead_run_is_what_the_operator_computes(tmp_path, make_env):
+    """push_ahead_s: the training envs add the look-ahead keys, agent.json records the times and the operator computes
+    the same observation itself; the key needs a PushWeightPolicy and times in (0, 10] s."""
+    cfg = dict(PUSH, push_ahead_s=[1.0, 2.0])
+    cfg["imitation"] = dict(PUSH["imitation"], rounds=1)
+    out = tmp_path / "run"
+    run_training(write_yaml(tmp_path, cfg), out, progress=False)
+    assert json.loads((out / "agent.json").read_text())["push_ahead_s"] == [1.0, 2.0]
+    plain = make_env("avnsi_gym/NullSpaceReach-v0", scenario="moving_human", scenario_split="heldout")
+    seeing = PushDirectionObservation(
+        make_env("avnsi_gym/NullSpaceReach-v0", scenario="moving_human", scenario_split="heldout", observe_parts=4),
+        ahead_s=[1.0, 2.0],
+    )
+    op = make_operator("policy", plain, path=str(out))
+    vn = op.normalizer.vec_normalize
+    obs, info = plain.reset(seed=3)
+    trained_obs, _ = seeing.reset(seed=3)
+    seen = False
+    for _ in range(STEPS):
+        x = spaces.flatten(seeing.observation_space, trained_obs).astype(np.float32)
+        np.testing.assert_array_equal(op.preprocess(obs), vn.normalize_obs(x).astype(np.float32))
+        seen |= bool(np.abs(trained_obs["part_ahead_push_direction"]).max() > 0)
+        a = op.act(obs, info)
+        obs, _, _, _, info = plain.step(a)
+        trained_obs = seeing.step(a)[0]
+    assert seen
+    for bad, key in (({"policy": "MlpPolicy"}, "push_ahead_s"), ({"push_ahead_s": [0.0]}, "push_ahead_s")):
+        with pytest.raises(ConfigError, match=key):
+            load_train_config(write_yaml(tmp_path, dict(cfg, **bad), name="bad.yaml"))

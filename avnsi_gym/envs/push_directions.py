@@ -18,10 +18,17 @@ Keys (:data:`PUSH_KEYS`), each 1-D:
   zeros beyond the observed parts.
 * ``part_approach_speed_m_s`` (k): how fast each observed part's nearest point moves toward the arm along that
   normal (negative: away), clipped to the observation's speed bound.
+
+With look-ahead times ``ahead_s`` (A of them; off by default), per observed part and time ``tau`` the part's capsule is
+extrapolated at its centre's present velocity (the posture held), as the ``repulsive`` field's look-ahead does:
+
+* ``part_ahead_push_direction`` (k x A x 6): the direction away from the extrapolated part, at the nearest arm capsule;
+* ``part_ahead_distance_m`` (k x A): the capsules' distance then [m] (clipped to the parts' radius).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -38,6 +45,10 @@ from avnsi_gym.robot.capsules import CAPSULE_LINK, CAPSULE_RADIUS_M, posture_cap
 PUSH_DAMPING_M = 0.02
 #: the keys this observation adds
 PUSH_KEYS = ("link_push_direction", "part_push_direction", "part_approach_speed_m_s")
+#: the keys look-ahead times add
+AHEAD_KEYS = ("part_ahead_push_direction", "part_ahead_distance_m")
+#: the keys that hold 6-vector push directions (what a PushWeightPolicy weighs)
+DIRECTION_KEYS = ("link_push_direction", "part_push_direction", "part_ahead_push_direction")
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -105,10 +116,20 @@ class PushDirections:
     Args:
         count: k, the observed parts (``observe_parts``); 0: links only.
         radius_m: the parts' observation radius (``observe_parts_radius_m``) [m].
+        ahead_s: look-ahead times [s] (each in (0, 10]) for :data:`AHEAD_KEYS`; empty: none (needs ``count``).
     """
 
-    def __init__(self, count: int, radius_m: float):
+    def __init__(self, count: int, radius_m: float, ahead_s: Sequence[float] = ()):
         self.count = int(count)
+        self.radius_m = float(radius_m)
+        try:
+            self.ahead_s = tuple(float(t) for t in ahead_s)
+        except (TypeError, ValueError):
+            raise ValueError(f"ahead_s must be a list of times in seconds, got {ahead_s!r}") from None
+        if any(not (0.0 < t <= 10.0) for t in self.ahead_s):
+            raise ValueError(f"ahead_s: every look-ahead time must be in (0, 10] s, got {list(self.ahead_s)}")
+        if self.ahead_s and not self.count:
+            raise ValueError("ahead_s needs observed parts (observe_parts > 0)")
         #: the parts' search (shareable with a caller that computes the parts keys as well)
         self.parts = LastNearestParts(count, radius_m) if count else None
 
@@ -116,11 +137,16 @@ class PushDirections:
         """The spaces of :data:`PUSH_KEYS` (float32, bounded)."""
         k, n, f = self.count, ur5.N_JOINTS, np.float32
         v = OBS_SPEED_BOUND_M_S
-        return {
+        out = {
             "link_push_direction": spaces.Box(-1.0, 1.0, (n * n,), f),
             "part_push_direction": spaces.Box(-1.0, 1.0, (n * k,), f),
             "part_approach_speed_m_s": spaces.Box(-v, v, (k,), f),
         }
+        if self.ahead_s:
+            a, R = len(self.ahead_s), self.radius_m
+            out["part_ahead_push_direction"] = spaces.Box(-1.0, 1.0, (n * k * a,), f)
+            out["part_ahead_distance_m"] = spaces.Box(-R, R, (k * a,), f)
+        return out
 
     def __call__(self, env: Any) -> dict[str, np.ndarray]:
         """The keys for the unwrapped avnsi-gym env ``env`` at its present tick."""
@@ -134,6 +160,7 @@ class PushDirections:
                 li = world.link_ids.index(cp.link)
                 links.append(li), points.append(cp.point_on_link_m), normals.append(cp.normal), rows.append(li)
         approach = np.zeros(self.count, np.float32)
+        ahead_d = np.full(self.count * len(self.ahead_s), self.radius_m, np.float32)
         parts = env.scene.watched if self.parts is not None else ()
         if parts:
             order = self.parts.nearest(parts, env.t_s, q)[0]
@@ -155,30 +182,62 @@ class PushDirections:
                     rows.append(n + j)
                     v = parts[i].point_velocity_m_s(env.t_s, on_part[j, c] + min(caps[j][2], g) * normal)
                     approach[j] = float(np.dot(v, normal))  # the normal points from the part to the arm
-        out = np.zeros((n + self.count, n), np.float32)
+                if self.ahead_s:
+                    velocity = np.array([parts[i].point_velocity_m_s(env.t_s, cen) for i, cen in
+                                         zip(order.tolist(), centre, strict=True)])  # fmt: skip
+                    ahead_d = self._ahead(segs, centre, half, np.array([c[2] for c in caps]), velocity,
+                                          links, points, normals, rows)  # fmt: skip
+        out = np.zeros((n + self.count * (1 + len(self.ahead_s)), n), np.float32)
         if rows:
             J = link_point_jacobians(q, np.array(links), np.array(points), segs)
             N = jacobian_terms(J[0], 0.0, 0.0).N
             u = null_space_pushes(J[1:], N, np.array(normals)) * (2.0 * PUSH_DAMPING_M)
             out[np.array(rows)] = np.clip(u, -1.0, 1.0)  # within by construction, clipped against rounding
         np.clip(approach, -OBS_SPEED_BOUND_M_S, OBS_SPEED_BOUND_M_S, out=approach)
-        return {
+        keys = {
             "link_push_direction": out[:n].reshape(-1),
-            "part_push_direction": out[n:].reshape(-1),
+            "part_push_direction": out[n : n + self.count].reshape(-1),
             "part_approach_speed_m_s": approach,
         }
+        if self.ahead_s:
+            keys["part_ahead_push_direction"] = out[n + self.count :].reshape(-1)
+            keys["part_ahead_distance_m"] = np.clip(ahead_d, -self.radius_m, self.radius_m).astype(np.float32)
+        return keys
+
+    def _ahead(self, segs, centre, half, radius, velocity, links, points, normals, rows) -> np.ndarray:
+        """The look-ahead pushes of the observed parts (capsules ``centre`` +- ``half``, ``radius``, moving at
+        ``velocity``): appended to ``links`` / ``points`` / ``normals`` / ``rows`` (rows after the parts' own, part j
+        and time a at ``n + k + j A + a``); returns the distances (k A), the radius where there is no part."""
+        n, k, A = ur5.N_JOINTS, self.count, len(self.ahead_s)
+        tau = np.asarray(self.ahead_s)
+        c = (centre[:, None, :] + velocity[:, None, :] * tau[None, :, None]).reshape(-1, 3)  # (m A, 3)
+        h = np.repeat(half, A, axis=0)
+        on_arm, on_part = segment_closest_points(segs[:, 0], segs[:, 1], (c - h)[:, None], (c + h)[:, None])
+        gap_vec = on_arm - on_part
+        gap = np.sqrt((gap_vec * gap_vec).sum(-1))
+        capsule = (gap - CAPSULE_RADIUS_M).argmin(axis=1)
+        out = np.full(k * A, self.radius_m, np.float32)
+        for r, cap in enumerate(capsule.tolist()):
+            j, g = r // A, float(gap[r, cap])
+            out[j * A + r % A] = g - float(CAPSULE_RADIUS_M[cap]) - float(radius[j])
+            if g <= 1e-9:
+                continue
+            links.append(int(CAPSULE_LINK[cap])), points.append(on_arm[r, cap]), normals.append(gap_vec[r, cap] / g)
+            rows.append(n + k + j * A + r % A)
+        return out
 
 
 class PushDirectionObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
-    """Adds :data:`PUSH_KEYS` to an avnsi-gym env's Dict observation (its parts: the env's ``observe_parts``)."""
+    """Adds :data:`PUSH_KEYS` (and with ``ahead_s``, :data:`AHEAD_KEYS`) to an avnsi-gym env's Dict observation (its
+    parts: the env's ``observe_parts``)."""
 
-    def __init__(self, env: gym.Env):
-        gym.utils.RecordConstructorArgs.__init__(self)
+    def __init__(self, env: gym.Env, ahead_s: Sequence[float] = ()):
+        gym.utils.RecordConstructorArgs.__init__(self, ahead_s=list(ahead_s))
         gym.ObservationWrapper.__init__(self, env)
         base = env.unwrapped
         if not isinstance(env.observation_space, spaces.Dict) or "q" not in env.observation_space.spaces:
             raise ValueError("PushDirectionObservation needs the env's state observation (observation_mode='state')")
-        self.push = PushDirections(base.observe_parts, base.observe_parts_radius_m)
+        self.push = PushDirections(base.observe_parts, base.observe_parts_radius_m, ahead_s)
         self.observation_space = spaces.Dict({**env.observation_space.spaces, **self.push.space()})
 
     def observation(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -191,7 +250,7 @@ def direction_slices(obs_space: spaces.Dict) -> list[tuple[int, int]]:
     out, offset = [], 0
     for key, sub in obs_space.spaces.items():
         size = spaces.flatdim(sub)
-        if key in ("link_push_direction", "part_push_direction") and size:
+        if key in DIRECTION_KEYS and size:
             out.append((offset, size // ur5.N_JOINTS))
         offset += size
     if not out:
@@ -211,6 +270,8 @@ def profile_index(obs_space: spaces.Dict) -> list[list[int]]:
     ``spaces.flatten(obs_space, obs)`` (:data:`PROFILE_ZERO` / :data:`PROFILE_ONE` for a constant): a link's push
     reads ``link_obstacle_distance_m``, a part's ``part_distance_m`` and ``part_approach_speed_m_s``. ValueError if a
     key it needs is missing."""
+    if AHEAD_KEYS[0] in obs_space.spaces:
+        raise ValueError("the push profile does not take look-ahead push directions (ahead_s)")
     offsets, offset = {}, 0
     for key, sub in obs_space.spaces.items():
         offsets[key] = offset

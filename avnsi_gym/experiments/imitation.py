@@ -65,6 +65,7 @@ class CollectJob:
     round_index: int
     #: the env observes the push directions (a ``PushWeightPolicy`` learner)
     push_directions: bool = False
+    push_ahead_s: tuple[float, ...] = ()
 
 
 def _make_env(job: CollectJob):
@@ -79,7 +80,7 @@ def _make_env(job: CollectJob):
     if job.push_directions:
         from avnsi_gym.envs.push_directions import PushDirectionObservation
 
-        env = PushDirectionObservation(env)
+        env = PushDirectionObservation(env, job.push_ahead_s)
     return env
 
 
@@ -262,6 +263,7 @@ def _jobs(cfg: Any, entries: list, n: int, seeds: np.ndarray, expert: str | None
             learner=None if learner is None else str(learner),
             round_index=r,
             push_directions=tc.policy == "PushWeightPolicy",
+            push_ahead_s=tuple(tc.push_ahead_s),
         )
         for k in range(n)
     ]

@@ -147,6 +147,8 @@ class TrainConfig:
     #: a run folder (``avnsi-gym train`` output, e.g. a bc / dagger run) whose policy weights and observation
     #: statistics a new PPO / SAC run starts from ("" = fresh weights)
     init_from: str = ""
+    #: a PushWeightPolicy's look-ahead times [s] (``PushDirectionObservation(ahead_s=...)``); [] = none
+    push_ahead_s: list[float] = dataclasses.field(default_factory=list)
 
     @property
     def frozen_statistics(self) -> bool:
@@ -168,6 +170,10 @@ class TrainConfig:
         if self.policy == "PushWeightPolicy" and self.algo.upper() not in ("PPO", *IMITATION_ALGOS):
             raise ConfigError(f"key 'policy': 'PushWeightPolicy' is an actor-critic policy for PPO (or bc / dagger), "
                               f"not {self.algo}")  # fmt: skip
+        if self.push_ahead_s and self.policy != "PushWeightPolicy":
+            raise ConfigError("key 'push_ahead_s' needs 'policy: PushWeightPolicy'")
+        if any(not (0.0 < float(t) <= 10.0) for t in self.push_ahead_s):
+            raise ConfigError(f"key 'push_ahead_s': every time must be in (0, 10] s, got {self.push_ahead_s}")
         if self.frozen_statistics and not self.init_from:
             # VecNormalize's running statistics would rescale the push directions the policy sums
             raise ConfigError(
@@ -351,7 +357,7 @@ def make_env_fn(cfg: LoadedConfig, entry: ScenarioEntry, rank: int, max_episode_
         env_id = entry.env_id or cfg.train.env_id
         env = gym.make(env_id, max_episode_steps=max_episode_steps, **kwargs)  # None: the registered limit
         if cfg.train.policy == "PushWeightPolicy":
-            env = PushDirectionObservation(env)
+            env = PushDirectionObservation(env, cfg.train.push_ahead_s)
         if cfg.train.policy != "MultiInputPolicy":
             env = FlattenObservation(env)
         if cfg.train.residual.base != "none":
@@ -772,6 +778,7 @@ def _save_agent(model: Any, tc: TrainConfig, out: Path, env_kwargs: dict[str, An
         "observe_parts_radius_m": env_kwargs.get("observe_parts_radius_m"),
         # what the policy operator computes for a PushWeightPolicy (avnsi_gym.envs.push_directions)
         "push_directions": tc.policy == "PushWeightPolicy",
+        "push_ahead_s": list(tc.push_ahead_s),
     }
     atomic_write_json(out / "agent.json", agent)
     return vn is not None

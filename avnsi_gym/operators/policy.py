@@ -334,7 +334,8 @@ class PolicyOperator:
         from avnsi_gym.envs.push_directions import PushDirections
 
         count = int(agent.get("observe_parts", 0) or 0)
-        return PushDirections(*check_observe_parts(count, agent.get("observe_parts_radius_m"), "state"))
+        parts = check_observe_parts(count, agent.get("observe_parts_radius_m"), "state")
+        return PushDirections(*parts, agent.get("push_ahead_s") or ())
 
     def reset(self, seed: int | None = None) -> None:
         if self.push is not None and self.push.parts is not None:
