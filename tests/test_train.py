@@ -140,7 +140,9 @@ def test_resume_of_a_finished_run_is_refused(trained, tmp_path):
 
 def test_shipped_presets_load_by_name_and_empty_files_are_refused(tmp_path):
     assert load_train_config("ppo").train.algo == "PPO"
-    presets = "dagger, dagger_clairvoyant, dagger_push, ppo, ppo_from_dagger, ppo_from_dagger_push, sac"
+    presets = (
+        "dagger, dagger_clairvoyant, dagger_push, dagger_push_ahead, ppo, ppo_from_dagger, ppo_from_dagger_push, sac"
+    )
     with pytest.raises(ConfigError, match=f"'nosuch' does not exist.*shipped presets: {presets}"):
         load_train_config("nosuch")
     empty = tmp_path / "empty.yaml"
@@ -215,5 +217,6 @@ def test_multi_input_policy_trains_on_the_dict_observation_and_loads(make_env, t
 def test_shipped_configs_validate():
     from avnsi_gym.resources import configs_dir
 
-    for name in ("ppo", "sac", "dagger", "dagger_clairvoyant", "dagger_push"):  # ppo_from_dagger needs its run folder
+    # the ppo_from_dagger presets need their init_from run folders (relative to the working folder)
+    for name in ("ppo", "sac", "dagger", "dagger_clairvoyant", "dagger_push", "dagger_push_ahead"):
         load_train_config(configs_dir() / "train" / f"{name}.yaml")
