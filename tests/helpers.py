@@ -73,3 +73,14 @@ def check_env_both_ways(env) -> None:
         warnings.simplefilter("always")
         sb3_check_env(env.unwrapped, warn=True)
     assert not [str(w.message) for w in caught if "observation" in str(w.message)]  # every key is 1-D
+
+
+def load_tool(name: str):
+    """``tools/<name>.py`` imported as a module (the tools are scripts, not a package)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "tools" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

@@ -2,24 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from avnsi_gym.robot import ur5
 from avnsi_gym.scene.scenarios import ObstacleSpec
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.helpers import load_tool
 
 
 @pytest.fixture(scope="module")
 def floor():
-    spec = importlib.util.spec_from_file_location("collision_floor", ROOT / "tools" / "collision_floor.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_tool("collision_floor")
 
 
 @pytest.fixture(scope="module")
