@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -46,6 +47,40 @@ ARM_AXIS_EXTENT_M = (
 )
 #: the keys this observation adds, each 1-D (per part, part after part)
 PART_KEYS = ("part_position_m", "part_velocity_m_s", "part_radius_m", "part_region", "part_distance_m", "part_mask")
+
+
+def nearest_arm_capsules(
+    segs: np.ndarray, centre_m: np.ndarray, half_m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """For each part capsule axis ``centre_m`` +- ``half_m`` (P, 3), the arm capsule of ``segs`` (12, 2, 3) whose
+    surface is nearest it: its index (P,), the closest points on the arm's and on the part's axes (P, 3) [m], and
+    their distance (P,) [m] (the part's radius not subtracted)."""
+    on_arm, on_part = segment_closest_points(
+        segs[:, 0], segs[:, 1], (centre_m - half_m)[:, None], (centre_m + half_m)[:, None]
+    )
+    gap_vec = on_arm - on_part  # (P, 12, 3): from the part's axis to the arm's
+    gap = np.sqrt((gap_vec * gap_vec).sum(-1))
+    arm = (gap - CAPSULE_RADIUS_M).argmin(axis=1)
+    rows = np.arange(len(centre_m))
+    return arm, on_arm[rows, arm], on_part[rows, arm], gap[rows, arm]
+
+
+@dataclass(frozen=True)
+class NearestGeometry:
+    """The observed parts of one tick (:meth:`NearestParts.geometry`), nearest first: per part its index in the
+    candidates, distance [m], nearest surface point [m] and radius [m]; its capsule axis (centre, half-axis) [m];
+    and the arm capsule nearest it, with the closest points on the two axes and their distance [m]."""
+
+    order: np.ndarray
+    distance_m: np.ndarray
+    point_m: np.ndarray
+    radius_m: np.ndarray
+    centre_m: np.ndarray
+    half_m: np.ndarray
+    arm_capsule: np.ndarray
+    on_arm_m: np.ndarray
+    on_part_m: np.ndarray
+    gap_m: np.ndarray
 
 
 def check_observe_parts(count: Any, radius_m: Any, observation_mode: str) -> tuple[int, float]:
@@ -109,25 +144,25 @@ class NearestParts:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The observed parts at ``t_s`` with the arm at ``q_rad``: their indices in ``parts`` (nearest first, ties in
         ``parts``' order; at most k, none beyond the radius), and per one its distance [m], nearest point [m] and
-        capsule radius [m]."""
+        capsule radius [m] (:meth:`geometry`'s first four fields)."""
+        g = self.geometry(parts, t_s, q_rad)
+        return g.order, g.distance_m, g.point_m, g.radius_m
+
+    def geometry(self, parts: Sequence[ObstacleInstance], t_s: float, q_rad: np.ndarray) -> NearestGeometry:
+        """:meth:`nearest` with the arm's side of each observed part's distance (:class:`NearestGeometry`)."""
         caps = [o.capsule_m(t_s) for o in parts]
         centre, half = np.array([c[0] for c in caps]), np.array([c[1] for c in caps])
         radii = np.array([c[2] for c in caps])
-        segs = posture_capsules(q_rad)  # (12, 2, 3)
-        on_arm, on_part = segment_closest_points(
-            segs[:, 0], segs[:, 1], (centre - half)[:, None], (centre + half)[:, None]
-        )
-        gap_vec = on_arm - on_part  # (P, 12, 3): from the part's axis to the arm's
-        gap = np.sqrt((gap_vec * gap_vec).sum(-1))
-        surface = gap - CAPSULE_RADIUS_M
-        arm = surface.argmin(axis=1)  # the arm capsule nearest each part
-        dist = surface[np.arange(len(parts)), arm] - radii
+        arm, on_arm, on_part, gap = nearest_arm_capsules(posture_capsules(q_rad), centre, half)
+        dist = gap - CAPSULE_RADIUS_M[arm] - radii
         d, R = dist.tolist(), self.radius_m
         order = np.array([i for i in np.argsort(dist, kind="stable").tolist() if d[i] <= R][: self.count], dtype=int)
-        arm, r = arm[order], radii[order]
-        g = gap[order, arm]
+        r, g = radii[order], gap[order]
         step = np.minimum(r, g) / np.maximum(g, 1e-12)  # 0 where the axes meet: the axis point
-        return order, dist[order], on_part[order, arm] + step[:, None] * gap_vec[order, arm], r
+        point = on_part[order] + step[:, None] * (on_arm[order] - on_part[order])
+        return NearestGeometry(
+            order, dist[order], point, r, centre[order], half[order], arm[order], on_arm[order], on_part[order], g
+        )
 
     def __call__(self, parts: Sequence[ObstacleInstance], t_s: float, q_rad: np.ndarray) -> dict[str, np.ndarray]:
         """The keys of :data:`PART_KEYS` for the candidate ``parts`` (the scene's watched obstacles) at ``t_s`` with

@@ -37,9 +37,9 @@ from gymnasium import spaces
 
 from avnsi_gym.control.linalg import jacobian_terms
 from avnsi_gym.envs.observation import OBS_SPEED_BOUND_M_S
-from avnsi_gym.envs.parts import NearestParts
+from avnsi_gym.envs.parts import NearestParts, nearest_arm_capsules
 from avnsi_gym.robot import ur5
-from avnsi_gym.robot.capsules import CAPSULE_LINK, CAPSULE_RADIUS_M, posture_capsules, segment_closest_points
+from avnsi_gym.robot.capsules import CAPSULE_LINK, CAPSULE_RADIUS_M, posture_capsules
 
 #: damping of the inverse [m]: the repulsive field's default ``pinv_damping_m``
 PUSH_DAMPING_M = 0.02
@@ -47,6 +47,8 @@ PUSH_DAMPING_M = 0.02
 PUSH_KEYS = ("link_push_direction", "part_push_direction", "part_approach_speed_m_s")
 #: the keys look-ahead times add
 AHEAD_KEYS = ("part_ahead_push_direction", "part_ahead_distance_m")
+#: the longest look-ahead time [s]
+AHEAD_MAX_S = 10.0
 #: the keys that hold 6-vector push directions (what a PushWeightPolicy weighs)
 DIRECTION_KEYS = ("link_push_direction", "part_push_direction", "part_ahead_push_direction")
 
@@ -92,7 +94,7 @@ def null_space_pushes(
 
 
 class LastNearestParts(NearestParts):
-    """:class:`NearestParts` that keeps its last :meth:`nearest` result and returns it again for the same parts (the
+    """:class:`NearestParts` that keeps its last :meth:`geometry` result and returns it again for the same parts (the
     same list), time and posture: the parts keys and the push directions of one tick then search once."""
 
     def __init__(self, count: int, radius_m: float):
@@ -103,10 +105,10 @@ class LastNearestParts(NearestParts):
         """Drop the kept result (a new episode)."""
         self._last: tuple[Any, float, np.ndarray, Any] | None = None
 
-    def nearest(self, parts, t_s, q_rad):
+    def geometry(self, parts, t_s, q_rad):
         last = self._last
         if last is None or last[0] is not parts or last[1] != t_s or not np.array_equal(last[2], q_rad):
-            last = self._last = (parts, t_s, np.array(q_rad, dtype=float), super().nearest(parts, t_s, q_rad))
+            last = self._last = (parts, t_s, np.array(q_rad, dtype=float), super().geometry(parts, t_s, q_rad))
         return last[3]
 
 
@@ -116,7 +118,8 @@ class PushDirections:
     Args:
         count: k, the observed parts (``observe_parts``); 0: links only.
         radius_m: the parts' observation radius (``observe_parts_radius_m``) [m].
-        ahead_s: look-ahead times [s] (each in (0, 10]) for :data:`AHEAD_KEYS`; empty: none (needs ``count``).
+        ahead_s: look-ahead times [s] (each in (0, :data:`AHEAD_MAX_S`]) for :data:`AHEAD_KEYS`; empty: none
+            (needs ``count``).
     """
 
     def __init__(self, count: int, radius_m: float, ahead_s: Sequence[float] = ()):
@@ -126,8 +129,10 @@ class PushDirections:
             self.ahead_s = tuple(float(t) for t in ahead_s)
         except (TypeError, ValueError):
             raise ValueError(f"ahead_s must be a list of times in seconds, got {ahead_s!r}") from None
-        if any(not (0.0 < t <= 10.0) for t in self.ahead_s):
-            raise ValueError(f"ahead_s: every look-ahead time must be in (0, 10] s, got {list(self.ahead_s)}")
+        if any(not (0.0 < t <= AHEAD_MAX_S) for t in self.ahead_s):
+            raise ValueError(
+                f"ahead_s: every look-ahead time must be in (0, {AHEAD_MAX_S:g}] s, got {list(self.ahead_s)}"
+            )
         if self.ahead_s and not self.count:
             raise ValueError("ahead_s needs observed parts (observe_parts > 0)")
         #: the parts' search (shareable with a caller that computes the parts keys as well)
@@ -163,30 +168,20 @@ class PushDirections:
         ahead_d = np.full(self.count * len(self.ahead_s), self.radius_m, np.float32)
         parts = env.scene.watched if self.parts is not None else ()
         if parts:
-            order = self.parts.nearest(parts, env.t_s, q)[0]
-            if len(order):
-                caps = [parts[i].capsule_m(env.t_s) for i in order.tolist()]
-                centre, half = np.array([c[0] for c in caps]), np.array([c[1] for c in caps])
-                on_arm, on_part = segment_closest_points(
-                    segs[:, 0], segs[:, 1], (centre - half)[:, None], (centre + half)[:, None]
-                )
-                gap_vec = on_arm - on_part  # (m, 12, 3)
-                gap = np.sqrt((gap_vec * gap_vec).sum(-1))
-                capsule = (gap - CAPSULE_RADIUS_M).argmin(axis=1)
-                for j, (i, c) in enumerate(zip(order.tolist(), capsule.tolist(), strict=True)):
-                    g = float(gap[j, c])
-                    if g <= 1e-9:  # the axes meet: no direction
-                        continue
-                    normal = gap_vec[j, c] / g
-                    links.append(int(CAPSULE_LINK[c])), points.append(on_arm[j, c]), normals.append(normal)
-                    rows.append(n + j)
-                    v = parts[i].point_velocity_m_s(env.t_s, on_part[j, c] + min(caps[j][2], g) * normal)
-                    approach[j] = float(np.dot(v, normal))  # the normal points from the part to the arm
-                if self.ahead_s:
-                    velocity = np.array([parts[i].point_velocity_m_s(env.t_s, cen) for i, cen in
-                                         zip(order.tolist(), centre, strict=True)])  # fmt: skip
-                    ahead_d = self._ahead(segs, centre, half, np.array([c[2] for c in caps]), velocity,
-                                          links, points, normals, rows)  # fmt: skip
+            geo = self.parts.geometry(parts, env.t_s, q)
+            order = geo.order.tolist()
+            for j, (i, c, g) in enumerate(zip(order, geo.arm_capsule.tolist(), geo.gap_m.tolist(), strict=True)):
+                if g <= 1e-9:  # the axes meet: no direction
+                    continue
+                normal = (geo.on_arm_m[j] - geo.on_part_m[j]) / g
+                links.append(int(CAPSULE_LINK[c])), points.append(geo.on_arm_m[j]), normals.append(normal)
+                rows.append(n + j)
+                v = parts[i].point_velocity_m_s(env.t_s, geo.point_m[j])  # the nearest surface point's
+                approach[j] = float(np.dot(v, normal))  # the normal points from the part to the arm
+            if self.ahead_s and order:
+                velocity = np.array([parts[i].point_velocity_m_s(env.t_s, c) for i, c in
+                                     zip(order, geo.centre_m, strict=True)])  # fmt: skip
+                ahead_d = self._ahead(segs, geo, velocity, links, points, normals, rows)
         out = np.zeros((n + self.count * (1 + len(self.ahead_s)), n), np.float32)
         if rows:
             J = link_point_jacobians(q, np.array(links), np.array(points), segs)
@@ -204,26 +199,22 @@ class PushDirections:
             keys["part_ahead_distance_m"] = np.clip(ahead_d, -self.radius_m, self.radius_m).astype(np.float32)
         return keys
 
-    def _ahead(self, segs, centre, half, radius, velocity, links, points, normals, rows) -> np.ndarray:
-        """The look-ahead pushes of the observed parts (capsules ``centre`` +- ``half``, ``radius``, moving at
-        ``velocity``): appended to ``links`` / ``points`` / ``normals`` / ``rows`` (rows after the parts' own, part j
-        and time a at ``n + k + j A + a``); returns the distances (k A), the radius where there is no part."""
+    def _ahead(self, segs, geo, velocity, links, points, normals, rows) -> np.ndarray:
+        """The look-ahead pushes of the observed parts (``geo``'s capsules moving at ``velocity``): appended to
+        ``links`` / ``points`` / ``normals`` / ``rows`` (rows after the parts' own, part j and time a at
+        ``n + k + j A + a``); returns the distances (k A), the radius where there is no part."""
         n, k, A = ur5.N_JOINTS, self.count, len(self.ahead_s)
         tau = np.asarray(self.ahead_s)
-        c = (centre[:, None, :] + velocity[:, None, :] * tau[None, :, None]).reshape(-1, 3)  # (m A, 3)
-        h = np.repeat(half, A, axis=0)
-        on_arm, on_part = segment_closest_points(segs[:, 0], segs[:, 1], (c - h)[:, None], (c + h)[:, None])
-        gap_vec = on_arm - on_part
-        gap = np.sqrt((gap_vec * gap_vec).sum(-1))
-        capsule = (gap - CAPSULE_RADIUS_M).argmin(axis=1)
+        c = (geo.centre_m[:, None, :] + velocity[:, None, :] * tau[None, :, None]).reshape(-1, 3)  # (m A, 3)
+        arm, on_arm, on_part, gap = nearest_arm_capsules(segs, c, np.repeat(geo.half_m, A, axis=0))
         out = np.full(k * A, self.radius_m, np.float32)
-        for r, cap in enumerate(capsule.tolist()):
-            j, g = r // A, float(gap[r, cap])
-            out[j * A + r % A] = g - float(CAPSULE_RADIUS_M[cap]) - float(radius[j])
+        for r, (cap, g) in enumerate(zip(arm.tolist(), gap.tolist(), strict=True)):
+            j = r // A
+            out[r] = g - float(CAPSULE_RADIUS_M[cap]) - float(geo.radius_m[j])
             if g <= 1e-9:
                 continue
-            links.append(int(CAPSULE_LINK[cap])), points.append(on_arm[r, cap]), normals.append(gap_vec[r, cap] / g)
-            rows.append(n + k + j * A + r % A)
+            links.append(int(CAPSULE_LINK[cap])), points.append(on_arm[r]), normals.append((on_arm[r] - on_part[r]) / g)
+            rows.append(n + k + r)
         return out
 
 

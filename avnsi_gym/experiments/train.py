@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from avnsi_gym.config import ConfigError, build_config, field, list_presets, read_yaml, source_path
+from avnsi_gym.envs.push_directions import AHEAD_MAX_S
 from avnsi_gym.experiments.imitation import IMITATION_ALGOS, check_imitation_config, run_imitation
 from avnsi_gym.experiments.io import atomic_path, atomic_write_json, atomic_write_text, remove_stale_temporaries
 from avnsi_gym.operators.policy import RESIDUAL_BASES
@@ -172,8 +173,10 @@ class TrainConfig:
                               f"not {self.algo}")  # fmt: skip
         if self.push_ahead_s and self.policy != "PushWeightPolicy":
             raise ConfigError("key 'push_ahead_s' needs 'policy: PushWeightPolicy'")
-        if any(not (0.0 < float(t) <= 10.0) for t in self.push_ahead_s):
-            raise ConfigError(f"key 'push_ahead_s': every time must be in (0, 10] s, got {self.push_ahead_s}")
+        if any(not (0.0 < float(t) <= AHEAD_MAX_S) for t in self.push_ahead_s):
+            raise ConfigError(
+                f"key 'push_ahead_s': every time must be in (0, {AHEAD_MAX_S:g}] s, got {self.push_ahead_s}"
+            )
         if self.frozen_statistics and not self.init_from:
             # VecNormalize's running statistics would rescale the push directions the policy sums
             raise ConfigError(
