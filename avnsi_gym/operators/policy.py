@@ -211,13 +211,17 @@ class NumpyMeanAction:
         layers = cls.layers_of([*policy.mlp_extractor.policy_net, policy.action_net])
         return cls(layers) if layers and layers[-1][2] is None else None
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        h = np.asarray(x, dtype=np.float32).reshape(-1)
-        for w, b, activation in self.layers:
+    @staticmethod
+    def run(layers: list[tuple[np.ndarray, np.ndarray, Any]], h: np.ndarray) -> np.ndarray:
+        """``layers`` (:meth:`layers_of`'s) applied to ``h`` (its last axis the input)."""
+        for w, b, activation in layers:
             h = h @ w + b
             if activation is not None:
                 h = activation(h)
         return h
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return self.run(self.layers, np.asarray(x, dtype=np.float32).reshape(-1))
 
 
 @register_operator("policy")

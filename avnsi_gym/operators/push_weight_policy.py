@@ -32,6 +32,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import MlpExtractor
 from torch import nn
 
+from avnsi_gym.operators.policy import NumpyMeanAction
 from avnsi_gym.robot import ur5
 
 
@@ -138,20 +139,12 @@ class NumpyPushWeightMean:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=np.float32).reshape(-1)
-        h = x
-        for w, b, activation in self.hidden:
-            h = h @ w + b
-            if activation is not None:
-                h = activation(h)
+        h = NumpyMeanAction.run(self.hidden, x)
         u = x[self.direction_index].reshape(-1, ur5.N_JOINTS)
         weights = h @ self.weight[0] + self.weight[1]
         if self.profile is not None:
-            g = np.concatenate([x, np.array([0.0, 1.0], np.float32)])[self.profile_index].reshape(-1, 3)
-            for w, b, activation in self.profile:
-                g = g @ w + b
-                if activation is not None:
-                    g = activation(g)
-            weights = weights + g[:, 0]
+            phi = np.concatenate([x, np.array([0.0, 1.0], np.float32)])[self.profile_index].reshape(-1, 3)
+            weights = weights + NumpyMeanAction.run(self.profile, phi)[:, 0]
         return h @ self.free[0] + self.free[1] + weights @ u
 
 
@@ -198,8 +191,6 @@ class PushWeightPolicy(ActorCriticPolicy):
         """The mean action in float32 numpy (the ``policy`` operator's fast path for one observation at a time);
         None if the network is not a plain tanh / ReLU MLP on the flat observation."""
         from stable_baselines3.common.torch_layers import FlattenExtractor
-
-        from avnsi_gym.operators.policy import NumpyMeanAction
 
         if not isinstance(getattr(self, "pi_features_extractor", self.features_extractor), FlattenExtractor):
             return None
