@@ -135,12 +135,14 @@ def test_look_ahead_rows_are_the_parts_own_when_nothing_moves_and_shift_with_the
         v = parts[i].point_velocity_m_s(t, centre)
         for a, tau in enumerate(ahead):
             cap = (centre + v * tau, half, radius)
-            moved = type("Moved", (), {"capsule_m": lambda self, _t, cap=cap: cap})()
+            moved = type("Moved", (), {"capsule_m": lambda self, _t, cap=cap: cap,
+                                       "point_velocity_m_s": lambda self, _t, _p, v=v: v})()  # fmt: skip
             d = NearestParts(1, base.observe_parts_radius_m).nearest([moved], t, q)[1]
             expected = d[0] if len(d) else base.observe_parts_radius_m
             assert obs["part_ahead_distance_m"][j * 2 + a] == pytest.approx(expected, abs=1e-5)
     for part in parts:  # nothing moves: tau changes nothing
         monkeypatch.setattr(part, "point_velocity_m_s", lambda _t, _p: np.zeros(3))
+        monkeypatch.setattr(part, "velocity", lambda _t: np.zeros(3))
     push.parts.forget()
     still = push(env)
     rows = still["part_ahead_push_direction"].reshape(3, 2, 6)

@@ -68,12 +68,14 @@ def nearest_arm_capsules(
 @dataclass(frozen=True)
 class NearestGeometry:
     """The observed parts of one tick (:meth:`NearestParts.geometry`), nearest first: per part its index in the
-    candidates, distance [m], nearest surface point [m] and radius [m]; its capsule axis (centre, half-axis) [m];
-    and the arm capsule nearest it, with the closest points on the two axes and their distance [m]."""
+    candidates, distance [m], nearest surface point [m], that point's velocity [m/s] and radius [m]; its capsule axis
+    (centre, half-axis) [m]; and the arm capsule nearest it, with the closest points on the two axes and their
+    distance [m]."""
 
     order: np.ndarray
     distance_m: np.ndarray
     point_m: np.ndarray
+    velocity_m_s: np.ndarray
     radius_m: np.ndarray
     centre_m: np.ndarray
     half_m: np.ndarray
@@ -160,9 +162,11 @@ class NearestParts:
         r, g = radii[order], gap[order]
         step = np.minimum(r, g) / np.maximum(g, 1e-12)  # 0 where the axes meet: the axis point
         point = on_part[order] + step[:, None] * (on_arm[order] - on_part[order])
-        return NearestGeometry(
-            order, dist[order], point, r, centre[order], half[order], arm[order], on_arm[order], on_part[order], g
-        )
+        velocity = np.zeros((len(order), 3))
+        for j, (i, p) in enumerate(zip(order.tolist(), point, strict=True)):
+            velocity[j] = parts[i].point_velocity_m_s(t_s, p)
+        o = order
+        return NearestGeometry(o, dist[o], point, velocity, r, centre[o], half[o], arm[o], on_arm[o], on_part[o], g)
 
     def __call__(self, parts: Sequence[ObstacleInstance], t_s: float, q_rad: np.ndarray) -> dict[str, np.ndarray]:
         """The keys of :data:`PART_KEYS` for the candidate ``parts`` (the scene's watched obstacles) at ``t_s`` with
@@ -172,14 +176,12 @@ class NearestParts:
         radius, distance, mask = np.zeros(k, np.float32), np.zeros(k, np.float32), np.zeros(k, np.float32)
         region = np.zeros((k, n), np.float32)
         if parts:
-            order, d, points, radii = self.nearest(parts, t_s, q_rad)
-            m = len(order)
+            g = self.geometry(parts, t_s, q_rad)
+            m = len(g.order)
             if m:
-                velocity[:m] = [
-                    parts[i].point_velocity_m_s(t_s, p) for i, p in zip(order.tolist(), points, strict=True)
-                ]
-                position[:m], radius[:m], distance[:m], mask[:m] = points, radii, d, 1.0
-                region[np.arange(m), self.region_index(parts)[order]] = 1.0
+                velocity[:m], position[:m], radius[:m] = g.velocity_m_s, g.point_m, g.radius_m
+                distance[:m], mask[:m] = g.distance_m, 1.0
+                region[np.arange(m), self.region_index(parts)[g.order]] = 1.0
                 b, v, R = self.position_bound_m, OBS_SPEED_BOUND_M_S, self.radius_m
                 np.minimum(np.maximum(velocity, -v, out=velocity), v, out=velocity)
                 np.maximum(distance, -R, out=distance)  # a deep overlap (never beyond R: the selection's)

@@ -155,66 +155,64 @@ class PushDirections:
 
     def __call__(self, env: Any) -> dict[str, np.ndarray]:
         """The keys for the unwrapped avnsi-gym env ``env`` at its present tick."""
-        env, n = env.unwrapped, ur5.N_JOINTS
+        env, n, k = env.unwrapped, ur5.N_JOINTS, self.count
         world, q = env.world, np.asarray(env.world.q_view, dtype=float)
         segs = posture_capsules(q)
-        # one Jacobian per push (its row of the output: links, then parts), after the feature point's (the flange)
-        links, points, normals, rows = [n - 1], [segs[-1, 1]], [], []
-        for cp in env.clearances:
-            if cp.obstacle >= 0 and cp.normal is not None:
-                li = world.link_ids.index(cp.link)
-                links.append(li), points.append(cp.point_on_link_m), normals.append(cp.normal), rows.append(li)
-        approach = np.zeros(self.count, np.float32)
-        ahead_d = np.full(self.count * len(self.ahead_s), self.radius_m, np.float32)
+        # one Jacobian per push (its row of the output: links, then parts, then look-ahead), after the feature
+        # point's (the flange); each block: DH links, points on them, unit normals, output rows
+        blocks = [(np.array([n - 1]), segs[-1, 1][None], np.zeros((0, 3)), np.zeros(0, int))]
+        near = [cp for cp in env.clearances if cp.obstacle >= 0 and cp.normal is not None]
+        if near:
+            li = np.array([world.link_ids.index(cp.link) for cp in near])
+            blocks.append((li, np.array([cp.point_on_link_m for cp in near]), np.array([cp.normal for cp in near]), li))
+        approach = np.zeros(k, np.float32)
+        ahead_d = np.full(k * len(self.ahead_s), self.radius_m, np.float32)
         parts = env.scene.watched if self.parts is not None else ()
         if parts:
             geo = self.parts.geometry(parts, env.t_s, q)
-            order = geo.order.tolist()
-            for j, (i, c, g) in enumerate(zip(order, geo.arm_capsule.tolist(), geo.gap_m.tolist(), strict=True)):
-                if g <= 1e-9:  # the axes meet: no direction
-                    continue
-                normal = (geo.on_arm_m[j] - geo.on_part_m[j]) / g
-                links.append(int(CAPSULE_LINK[c])), points.append(geo.on_arm_m[j]), normals.append(normal)
-                rows.append(n + j)
-                v = parts[i].point_velocity_m_s(env.t_s, geo.point_m[j])  # the nearest surface point's
-                approach[j] = float(np.dot(v, normal))  # the normal points from the part to the arm
-            if self.ahead_s and order:
-                velocity = np.array([parts[i].point_velocity_m_s(env.t_s, c) for i, c in
-                                     zip(order, geo.centre_m, strict=True)])  # fmt: skip
-                ahead_d = self._ahead(segs, geo, velocity, links, points, normals, rows)
-        out = np.zeros((n + self.count * (1 + len(self.ahead_s)), n), np.float32)
-        if rows:
-            J = link_point_jacobians(q, np.array(links), np.array(points), segs)
+            if len(geo.order):
+                meet = geo.gap_m <= 1e-9  # the axes meet: no direction
+                normal = (geo.on_arm_m - geo.on_part_m) / np.where(meet, 1.0, geo.gap_m)[:, None]
+                keep = ~meet
+                blocks.append((CAPSULE_LINK[geo.arm_capsule[keep]], geo.on_arm_m[keep], normal[keep],
+                               n + np.flatnonzero(keep)))  # fmt: skip
+                # the normal points from the part to the arm; the nearest surface point's velocity along it
+                for j in np.flatnonzero(keep).tolist():
+                    approach[j] = float(np.dot(geo.velocity_m_s[j], normal[j]))
+                if self.ahead_s:
+                    velocity = np.array([parts[i].velocity(env.t_s) for i in geo.order.tolist()])  # the centres'
+                    ahead_d = self._ahead(segs, geo, velocity, blocks)
+        links, points, normals, rows = (np.concatenate(b) for b in zip(*blocks, strict=True))
+        out = np.zeros((n + k * (1 + len(self.ahead_s)), n), np.float32)
+        if len(rows):
+            J = link_point_jacobians(q, links, points, segs)
             N = jacobian_terms(J[0], 0.0, 0.0).N
-            u = null_space_pushes(J[1:], N, np.array(normals)) * (2.0 * PUSH_DAMPING_M)
-            out[np.array(rows)] = np.clip(u, -1.0, 1.0)  # within by construction, clipped against rounding
+            u = null_space_pushes(J[1:], N, normals) * (2.0 * PUSH_DAMPING_M)
+            out[rows] = np.clip(u, -1.0, 1.0)  # within by construction, clipped against rounding
         np.clip(approach, -OBS_SPEED_BOUND_M_S, OBS_SPEED_BOUND_M_S, out=approach)
         keys = {
             "link_push_direction": out[:n].reshape(-1),
-            "part_push_direction": out[n : n + self.count].reshape(-1),
+            "part_push_direction": out[n : n + k].reshape(-1),
             "part_approach_speed_m_s": approach,
         }
         if self.ahead_s:
-            keys["part_ahead_push_direction"] = out[n + self.count :].reshape(-1)
+            keys["part_ahead_push_direction"] = out[n + k :].reshape(-1)
             keys["part_ahead_distance_m"] = np.clip(ahead_d, -self.radius_m, self.radius_m).astype(np.float32)
         return keys
 
-    def _ahead(self, segs, geo, velocity, links, points, normals, rows) -> np.ndarray:
-        """The look-ahead pushes of the observed parts (``geo``'s capsules moving at ``velocity``): appended to
-        ``links`` / ``points`` / ``normals`` / ``rows`` (rows after the parts' own, part j and time a at
-        ``n + k + j A + a``); returns the distances (k A), the radius where there is no part."""
+    def _ahead(self, segs, geo, velocity, blocks) -> np.ndarray:
+        """The look-ahead pushes of the observed parts (``geo``'s capsules moving at ``velocity``): a block appended
+        to ``blocks`` (rows after the parts' own, part j and time a at ``n + k + j A + a``); returns the distances
+        (k A), the radius where there is no part."""
         n, k, A = ur5.N_JOINTS, self.count, len(self.ahead_s)
         tau = np.asarray(self.ahead_s)
         c = (geo.centre_m[:, None, :] + velocity[:, None, :] * tau[None, :, None]).reshape(-1, 3)  # (m A, 3)
         arm, on_arm, on_part, gap = nearest_arm_capsules(segs, c, np.repeat(geo.half_m, A, axis=0))
         out = np.full(k * A, self.radius_m, np.float32)
-        for r, (cap, g) in enumerate(zip(arm.tolist(), gap.tolist(), strict=True)):
-            j = r // A
-            out[r] = g - float(CAPSULE_RADIUS_M[cap]) - float(geo.radius_m[j])
-            if g <= 1e-9:
-                continue
-            links.append(int(CAPSULE_LINK[cap])), points.append(on_arm[r]), normals.append((on_arm[r] - on_part[r]) / g)
-            rows.append(n + k + r)
+        out[: len(gap)] = gap - CAPSULE_RADIUS_M[arm] - np.repeat(geo.radius_m, A)
+        keep = gap > 1e-9
+        normal = (on_arm[keep] - on_part[keep]) / gap[keep][:, None]
+        blocks.append((CAPSULE_LINK[arm[keep]], on_arm[keep], normal, n + k + np.flatnonzero(keep)))
         return out
 
 
