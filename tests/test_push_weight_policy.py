@@ -176,6 +176,47 @@ def test_ppo_continues_a_push_run_with_its_statistics_fixed(push_run, tmp_path):
     assert json.loads((tmp_path / "ppo" / "agent.json").read_text())["push_directions"] is True
 
 
+@pytest.mark.parametrize("warmup", [128, 64])
+def test_critic_warmup_trains_the_value_network_alone_first(push_run, tmp_path, warmup):
+    """PPO from a push run with a critic warm-up: while it lasts, the actor (layers, action net, log std) stays the
+    copied one bit for bit and the critic learns; the update after it trains the actor too. ``init_log_std`` sets the
+    copied policy's exploration."""
+    from stable_baselines3 import PPO
+
+    from avnsi_gym.experiments.callbacks import CRITIC_PREFIXES
+
+    out, _ = push_run
+    cfg = dict(PUSH, algo="PPO", n_envs=1, total_timesteps=128, init_from=str(out), norm_reward=False,
+               critic_warmup_steps=warmup, init_log_std=-2.5, eval={"scenarios": []})  # fmt: skip
+    cfg["hyperparams"] = {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "learning_rate": 1e-3}
+    run_training(write_yaml(tmp_path, cfg), tmp_path / "ppo", progress=False)
+    src = PPO.load(out / "model.zip", device="cpu").policy.state_dict()
+    got = PPO.load(tmp_path / "ppo" / "model.zip", device="cpu").policy.state_dict()
+    critic = [k for k in got if k.startswith(CRITIC_PREFIXES)]
+    actor = [k for k in got if k not in critic and k != "log_std"]
+    assert critic and actor
+    assert all(not torch.equal(got[k], src[k]) for k in critic)
+    if warmup >= 128:  # every update was in the warm-up
+        assert all(torch.equal(got[k], src[k]) for k in actor)
+        assert torch.all(got["log_std"] == -2.5)
+    else:  # the second update trained the actor
+        assert any(not torch.equal(got[k], src[k]) for k in actor)
+
+
+NO_RUN = {"init_from": "", "algo": "PPO", "imitation": {}}
+
+
+@pytest.mark.parametrize(
+    "patch",
+    [{"critic_warmup_steps": 1000}, {"init_log_std": -2.0}, {"critic_warmup_steps": 1000, **NO_RUN},
+     {"init_log_std": -2.0, **NO_RUN}],
+)  # fmt: skip
+def test_critic_warmup_and_init_log_std_need_ppo_from_a_run(tmp_path, patch):
+    """Both keys tune PPO continuing a copied policy: with dagger, or with PPO from fresh weights, they are refused."""
+    with pytest.raises(ConfigError, match=next(iter(patch))):
+        load_train_config(write_yaml(tmp_path, dict(PUSH, normalize=False, **patch), name="bad.yaml"))
+
+
 def test_a_profile_run_keeps_its_features_raw_and_decides_in_numpy(tmp_path, make_env):
     """DAgger into a PushWeightPolicy with the shared profile: the profile's features stay out of the statistics as
     the directions do, and the operator's numpy decision is the model's; push_profile needs a PushWeightPolicy."""

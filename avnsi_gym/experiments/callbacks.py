@@ -94,3 +94,38 @@ class LearningCurve(BaseCallback):
         if self.bar is not None:
             self.bar.n = min(self.num_timesteps, self.total)
             self.bar.close()
+
+
+#: the parameters of an actor-critic policy that belong to its critic (SB3's names; a PushWeightPolicy's too)
+CRITIC_PREFIXES = ("mlp_extractor.value_net.", "value_net.")
+
+
+class CriticWarmup(BaseCallback):
+    """Until ``steps`` env steps, the policy's actor parameters (all but :data:`CRITIC_PREFIXES`) are frozen: PPO's
+    updates then fit the value network alone (a frozen parameter gets no gradient, so Adam leaves it and its moments
+    as they are). Checked before every update; a run resumed past ``steps`` trains everything from the start."""
+
+    def __init__(self, steps: int):
+        super().__init__()
+        self.steps = int(steps)
+
+    def actor_parameters(self) -> list[Any]:
+        return [p for name, p in self.model.policy.named_parameters() if not name.startswith(CRITIC_PREFIXES)]
+
+    def _set(self) -> None:
+        frozen = self.num_timesteps <= self.steps  # the update after the rollout that reached `steps` still is
+        for p in self.actor_parameters():
+            p.requires_grad_(not frozen)
+
+    def _on_training_start(self) -> None:
+        self._set()
+
+    def _on_rollout_end(self) -> None:  # PPO updates after each rollout
+        self._set()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        for p in self.actor_parameters():
+            p.requires_grad_(True)

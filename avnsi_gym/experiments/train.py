@@ -148,6 +148,13 @@ class TrainConfig:
     #: a run folder (``avnsi-gym train`` output, e.g. a bc / dagger run) whose policy weights and observation
     #: statistics a new PPO / SAC run starts from ("" = fresh weights)
     init_from: str = ""
+    #: with ``init_from`` (PPO): the first this many env steps update the value network alone, the actor (its layers,
+    #: action net and log std) frozen, so that the policy gradient starts from a critic fitted to the copied policy's
+    #: returns instead of an untrained one (0 = off)
+    critic_warmup_steps: int = field(0, lo=0, hi=10**10)
+    #: with ``init_from`` (PPO): the copied policy's log standard deviation (its exploration) is set to this; None =
+    #: init_from's (an imitation run's is never fitted: ``policy_kwargs.log_std_init`` of that run)
+    init_log_std: float | None = field(None, lo=-20.0, hi=2.0)
     #: a PushWeightPolicy's look-ahead times [s] (``PushDirectionObservation(ahead_s=...)``); [] = none
     push_ahead_s: list[float] = dataclasses.field(default_factory=list)
 
@@ -187,6 +194,11 @@ class TrainConfig:
         if self.frozen_statistics and self.norm_reward:
             raise ConfigError("key 'norm_reward': 'PushWeightPolicy' trained by RL keeps its statistics fixed, so "
                               "it cannot normalise rewards; set 'norm_reward: false'")  # fmt: skip
+        for key, on in (("critic_warmup_steps", self.critic_warmup_steps > 0),
+                        ("init_log_std", self.init_log_std is not None)):  # fmt: skip
+            if on and (not self.init_from or self.algo.upper() != "PPO"):
+                raise ConfigError(f"key '{key}' tunes PPO continuing a copied policy: it needs 'algo: PPO' and "
+                                  f"'init_from'")  # fmt: skip
         if not self.scenarios:
             raise ConfigError("key 'scenarios' must list at least one scenario")
 
@@ -423,6 +435,10 @@ def _callbacks(cfg: LoadedConfig, out: Path, eval_env, progress: bool, total: in
         name_prefix=CHECKPOINT_PREFIX,
     )
     cbs = [ckpt, LearningCurve(curve, total, progress)]
+    if cfg.train.critic_warmup_steps:
+        from avnsi_gym.experiments.callbacks import CriticWarmup
+
+        cbs.append(CriticWarmup(cfg.train.critic_warmup_steps))
     if eval_env is not None:
         ev = cfg.train.eval
         eval_freq = max(ev.eval_freq // n, 1)
@@ -748,6 +764,11 @@ def _init_weights(cfg: LoadedConfig, model: Any) -> None:
         model.policy.load_state_dict(src.policy.state_dict())
     except RuntimeError as exc:
         raise ValueError(f"init_from: {str(src_dir)!r} has another network than policy_kwargs: {exc}") from None
+    if cfg.train.init_log_std is not None:
+        import torch
+
+        with torch.no_grad():
+            model.policy.log_std.fill_(cfg.train.init_log_std)
 
 
 def _resumed_curve(out: Path, before: int) -> list[tuple[int, float, int]]:
