@@ -382,3 +382,34 @@ def test_the_clairvoyant_plans_on_the_true_future_before_anything_moves(make_env
     assert ops["clairvoyant"].episode_end_s == env.spec.max_episode_steps * env.unwrapped.dt_s
     with pytest.raises(ConfigError, match="replan_every_s"):
         make_operator("clairvoyant", env, overrides={"replan_every_s": -1.0})
+
+
+def test_the_planner_replans_when_the_arm_drifts_off_its_plan_only_if_asked(make_env):
+    """Held-out moving_human episode 4 with the arm driven by zero intents (a learner ignoring the expert, as in
+    DAgger): the planner with ``replan_deviation_rad`` plans again from where the arm is, at most every
+    ``replan_min_interval_s``; the default planner keeps its one plan."""
+    env, seed = _moving_human_heldout_env(make_env)
+    drift = 0.05
+    ops = {
+        "default": make_operator("planner", env),
+        "drift": make_operator("planner", env, overrides={"replan_deviation_rad": drift}),
+    }
+    assert ops["default"].config.replan_deviation_rad is None
+    obs, info = env.reset(seed=seed)
+    for op in ops.values():
+        op.reset(seed=seed)
+    plan_times, last = [], 0
+    while ops["drift"].plans_made < 3:
+        for op in ops.values():
+            op.act(obs, info)
+        if ops["drift"].plans_made > last:
+            last = ops["drift"].plans_made
+            plan_times.append(env.unwrapped.t_s)
+            if last > 1:  # the arm was that far off the previous plan
+                assert ops["drift"].plan is not None
+        obs, _, terminated, truncated, info = env.step(np.zeros(6, np.float32))
+        assert not (terminated or truncated), "the sweep ended before the planner replanned twice"
+    assert ops["default"].plans_made == 1
+    assert np.diff(plan_times).min() >= ops["drift"].config.replan_min_interval_s - 1e-9
+    with pytest.raises(ConfigError, match="replan_deviation_rad"):
+        make_operator("planner", env, overrides={"replan_deviation_rad": -1.0})

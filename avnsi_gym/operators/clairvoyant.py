@@ -30,7 +30,7 @@ class ClairvoyantConfig(PlannerConfig):
     #: the first plan is made at this episode time (the image task has converged) [s]
     start_s: float = field(2.5, lo=0.0, hi=600.0)
     #: a new plan when a joint (1-5) is further than this from the plan's reference [rad]
-    replan_deviation_rad: float = field(0.25, lo=0.0, hi=10.0)
+    replan_deviation_rad: float | None = field(0.25, lo=0.0, hi=10.0)
     #: and at the latest this long after the last plan [s]
     replan_every_s: float = field(3.0, lo=0.01, hi=600.0)
 
@@ -63,7 +63,8 @@ class ClairvoyantOperator(PlannerOperator):
         if self.plan is None or t - self._planned_at_s >= cfg.replan_every_s - 1e-9:
             return True
         q_ref, _, done = self.plan.reference(t)
-        return done or float(np.abs(q_ref - q)[:5].max()) > cfg.replan_deviation_rad
+        dev = cfg.replan_deviation_rad
+        return done or (dev is not None and float(np.abs(q_ref - q)[:5].max()) > dev)
 
     def _plan_true_future(self, q: np.ndarray, info: dict[str, Any]) -> None:
         cfg, env = self.config, self.env

@@ -51,6 +51,10 @@ class PlannerConfig:
     replan_velocity_change_m_s: float = field(0.05, lo=0.0, hi=10.0)
     #: and at least this long after the last plan (a person's hand changes velocity every tick) [s]
     replan_min_interval_s: float = field(0.5, lo=0.0, hi=60.0)
+    #: a new plan, too, when a joint (1-5) is further than this from the active plan's reference (at most every
+    #: ``replan_min_interval_s``): the plan is then always one made from near the present posture, as an expert
+    #: labelling a learner's states in DAgger needs [rad]; None = never
+    replan_deviation_rad: float | None = field(None, lo=0.0, hi=10.0)
 
     def validate(self) -> None:
         per = self.step_s / self.sample_s
@@ -146,6 +150,17 @@ class PlannerOperator:
         changed = float(np.abs(key - self._key).max()) > cfg.replan_velocity_change_m_s
         return changed and t - self._planned_at_s >= cfg.replan_min_interval_s - 1e-9
 
+    def _drifted(self, q: np.ndarray) -> bool:
+        """The arm is further than ``replan_deviation_rad`` off the active plan, at least ``replan_min_interval_s``
+        after it was made."""
+        cfg, t = self.config, self.env.t_s
+        if cfg.replan_deviation_rad is None or self.plan is None:
+            return False
+        if t - self._planned_at_s < cfg.replan_min_interval_s - 1e-9:
+            return False
+        q_ref, _, done = self.plan.reference(t)
+        return not done and float(np.abs(q_ref - q)[:5].max()) > cfg.replan_deviation_rad
+
     def intent_rad_s(self, info: dict[str, Any]) -> np.ndarray:
         """The intent [rad/s]: tracking the plan while one is active, else the field's."""
         q = np.asarray(info["q"], dtype=float)
@@ -154,7 +169,7 @@ class PlannerOperator:
             self.plan, self._key = None, None
             return self.fallback.intent_rad_s(info)
         key = np.concatenate([v for _, v in moving])
-        if self._needs_plan(key):
+        if self._needs_plan(key) or self._drifted(q):
             self._key, self._planned_at_s = key, self.env.t_s
             self.fallback.update_nominal(info)  # the plan ends near the field's nominal posture
             self.replan(q, moving)

@@ -17,3 +17,4 @@ goal_weight: 2.0            # the path ends near the field's nominal posture: we
 self_margin_m: 0.01         # manifold samples with links three apart closer than this are dropped [m]
 replan_velocity_change_m_s: 0.05  # a new plan when a moving obstacle's velocity changed by more than this [m/s]
 replan_min_interval_s: 0.5  # ... and at least this long after the last plan (a hand's velocity changes every tick) [s]
+replan_deviation_rad: null  # ... or when a joint (1-5) is this far off the plan (e.g. a learner drove it, in DAgger) [rad]; null: never
