@@ -165,3 +165,22 @@ def test_bad_look_ahead_times_are_refused(ahead, count, match):
 def test_the_wrapper_needs_the_state_observation(make_env):
     with pytest.raises(ValueError, match="state observation"):
         PushDirectionObservation(make_env(observation_mode="pixels"))
+
+
+def test_the_wrapper_and_the_env_search_the_parts_once_per_tick(make_env, monkeypatch):
+    """On an env that observes parts itself, the push directions reuse its search (one per tick, not two), and a
+    search of another size is refused."""
+    from avnsi_gym.envs.push_directions import PushDirections
+
+    calls = []
+    search = NearestParts._search
+    monkeypatch.setattr(NearestParts, "_search", lambda self, *a: calls.append(1) or search(self, *a))
+    env = PushDirectionObservation(make_env(scenario="coworker_reach", scenario_split="heldout", observe_parts=4))
+    assert env.push.parts is env.unwrapped.nearest_parts
+    env.reset(seed=0)
+    calls.clear()
+    for _ in range(20):
+        env.step(np.zeros(6, np.float32))
+    assert len(calls) == 20
+    with pytest.raises(ValueError, match="parts"):
+        PushDirections(3, 1.5, parts=NearestParts(4, 1.5))

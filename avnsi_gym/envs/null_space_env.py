@@ -463,6 +463,12 @@ class NullSpaceEnv(gym.Env):
                 shield.protective_stop,
             )
 
+    @property
+    def nearest_parts(self) -> NearestParts | None:
+        """The search behind the parts keys (None without ``observe_parts``); it keeps its last tick's geometry, so a
+        wrapper that needs the same parts (``PushDirectionObservation``) reuses it instead of searching again."""
+        return self._parts
+
     def _observation_space(self) -> spaces.Space:
         state = self._observe.space()
         if self._parts is not None:

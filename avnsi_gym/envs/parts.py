@@ -119,6 +119,11 @@ class NearestParts:
         self.radius_m = radius_m
         self.position_bound_m = ARM_AXIS_EXTENT_M + float(CAPSULE_RADIUS_M.max()) + radius_m
         self._regions: tuple[Sequence[ObstacleInstance] | None, np.ndarray] = (None, np.zeros(0, int))
+        self.forget()
+
+    def forget(self) -> None:
+        """Drop the kept :meth:`geometry` result (a new episode)."""
+        self._last: tuple[Any, float, np.ndarray, NearestGeometry] | None = None
 
     def space(self) -> dict[str, spaces.Box]:
         """The spaces of :data:`PART_KEYS` (float32, bounded)."""
@@ -151,7 +156,15 @@ class NearestParts:
         return g.order, g.distance_m, g.point_m, g.radius_m
 
     def geometry(self, parts: Sequence[ObstacleInstance], t_s: float, q_rad: np.ndarray) -> NearestGeometry:
-        """:meth:`nearest` with the arm's side of each observed part's distance (:class:`NearestGeometry`)."""
+        """:meth:`nearest` with the arm's side of each observed part's distance (:class:`NearestGeometry`). The last
+        result is kept and returned again for the same parts (the same list), time and posture, so the parts keys and
+        the push directions of one tick search once."""
+        last = self._last
+        if last is None or last[0] is not parts or last[1] != t_s or not np.array_equal(last[2], q_rad):
+            last = self._last = (parts, t_s, np.array(q_rad, dtype=float), self._search(parts, t_s, q_rad))
+        return last[3]
+
+    def _search(self, parts: Sequence[ObstacleInstance], t_s: float, q_rad: np.ndarray) -> NearestGeometry:
         caps = [o.capsule_m(t_s) for o in parts]
         centre, half = np.array([c[0] for c in caps]), np.array([c[1] for c in caps])
         radii = np.array([c[2] for c in caps])

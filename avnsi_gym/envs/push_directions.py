@@ -93,25 +93,6 @@ def null_space_pushes(
     return (A.transpose(0, 2, 1) @ y)[..., 0]
 
 
-class LastNearestParts(NearestParts):
-    """:class:`NearestParts` that keeps its last :meth:`geometry` result and returns it again for the same parts (the
-    same list), time and posture: the parts keys and the push directions of one tick then search once."""
-
-    def __init__(self, count: int, radius_m: float):
-        super().__init__(count, radius_m)
-        self.forget()
-
-    def forget(self) -> None:
-        """Drop the kept result (a new episode)."""
-        self._last: tuple[Any, float, np.ndarray, Any] | None = None
-
-    def geometry(self, parts, t_s, q_rad):
-        last = self._last
-        if last is None or last[0] is not parts or last[1] != t_s or not np.array_equal(last[2], q_rad):
-            last = self._last = (parts, t_s, np.array(q_rad, dtype=float), super().geometry(parts, t_s, q_rad))
-        return last[3]
-
-
 class PushDirections:
     """The push directions of one tick, and their spaces.
 
@@ -120,9 +101,11 @@ class PushDirections:
         radius_m: the parts' observation radius (``observe_parts_radius_m``) [m].
         ahead_s: look-ahead times [s] (each in (0, :data:`AHEAD_MAX_S`]) for :data:`AHEAD_KEYS`; empty: none
             (needs ``count``).
+        parts: the parts' search to use (one with ``count`` and ``radius_m``, e.g. the env's own, which then searches
+            once per tick for its parts keys and these); None: a new one.
     """
 
-    def __init__(self, count: int, radius_m: float, ahead_s: Sequence[float] = ()):
+    def __init__(self, count: int, radius_m: float, ahead_s: Sequence[float] = (), parts: NearestParts | None = None):
         self.count = int(count)
         self.radius_m = float(radius_m)
         try:
@@ -135,8 +118,11 @@ class PushDirections:
             )
         if self.ahead_s and not self.count:
             raise ValueError("ahead_s needs observed parts (observe_parts > 0)")
+        if parts is not None and (parts.count, parts.radius_m) != (self.count, self.radius_m):
+            raise ValueError(f"parts: a search of {parts.count} parts within {parts.radius_m} m, these directions "
+                             f"observe {self.count} within {self.radius_m} m")  # fmt: skip
         #: the parts' search (shareable with a caller that computes the parts keys as well)
-        self.parts = LastNearestParts(count, radius_m) if count else None
+        self.parts = (parts or NearestParts(count, radius_m)) if count else None
 
     def space(self) -> dict[str, spaces.Box]:
         """The spaces of :data:`PUSH_KEYS` (float32, bounded)."""
@@ -226,7 +212,7 @@ class PushDirectionObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         base = env.unwrapped
         if not isinstance(env.observation_space, spaces.Dict) or "q" not in env.observation_space.spaces:
             raise ValueError("PushDirectionObservation needs the env's state observation (observation_mode='state')")
-        self.push = PushDirections(base.observe_parts, base.observe_parts_radius_m, ahead_s)
+        self.push = PushDirections(base.observe_parts, base.observe_parts_radius_m, ahead_s, base.nearest_parts)
         self.observation_space = spaces.Dict({**env.observation_space.spaces, **self.push.space()})
 
     def observation(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

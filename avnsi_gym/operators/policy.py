@@ -314,8 +314,6 @@ class PolicyOperator:
             space = spaces.Dict({**space.spaces, **self.parts.space()})
         self.push = self._own_push(agent)
         if self.push is not None:
-            if self.parts is not None and self.push.parts is not None:
-                self.parts = self.push.parts  # one search of the nearest parts per tick for both
             space = spaces.Dict({**space.spaces, **self.push.space()})
         return space
 
@@ -339,7 +337,12 @@ class PolicyOperator:
 
         count = int(agent.get("observe_parts", 0) or 0)
         parts = check_observe_parts(count, agent.get("observe_parts_radius_m"), "state")
-        return PushDirections(*parts, agent.get("push_ahead_s") or ())
+        # one search of the nearest parts per tick for the parts keys and the directions: this operator's, else the
+        # env's if it observes the same parts
+        search = self.parts if self.parts is not None else getattr(self.env, "nearest_parts", None)
+        if search is not None and (search.count, search.radius_m) != parts:
+            search = None
+        return PushDirections(*parts, agent.get("push_ahead_s") or (), search)
 
     def reset(self, seed: int | None = None) -> None:
         if self.push is not None and self.push.parts is not None:
