@@ -26,10 +26,12 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from avnsi_gym.experiments.evaluate.grid import DEFAULT_ENV_ID, resolve_scenarios  # noqa: E402
 from avnsi_gym.experiments.io import atomic_savefig  # noqa: E402
 from avnsi_gym.experiments.stats import wilson_ci  # noqa: E402
 
-SPLIT_HELDOUT = ("clutter_circle", "coworker_pick_place", "coworker_reach")
+#: the shipped scenarios `split:heldout` pools (as `avnsi-gym evaluate` resolves it)
+SPLIT_HELDOUT = tuple(u.label for u in resolve_scenarios(["split:heldout"], DEFAULT_ENV_ID)[0])
 
 
 def parse_run(text: str) -> tuple[str, Path, str | None]:
