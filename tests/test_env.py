@@ -266,3 +266,28 @@ def test_time_limit_is_the_one_place_that_truncates_and_the_summary_comes_with_i
 def test_render_fps_follows_the_control_rate(make_env, control_hz):
     env = make_env(env_config={"control_hz": control_hz})
     assert env.metadata["render_fps"] == control_hz and env.unwrapped.metadata["render_fps"] == control_hz
+
+
+def test_the_collision_event_weight_is_paid_once_per_contact_event():
+    """``w_collision_event`` is charged on the tick each contact begins, ``w_collision`` on every tick in contact."""
+    env = gym.make(
+        "avnsi_gym/NullSpaceReach-v0", scenario="coworker_reach", scenario_split="heldout",
+        env_config={"reward": {"w_collision_event": 100.0}},
+    )  # fmt: skip
+    try:
+        env.reset(seed=0)
+        was, events, contacts = False, [], []
+        for _ in range(420):  # zero intent: the co-worker's hand reaches the arm (about tick 270)
+            _, reward, _, _, info = env.step(np.zeros(6, np.float32))
+            terms, now = info["reward_terms"], info["in_collision"]
+            assert reward == pytest.approx(-sum(terms.values()))
+            events.append(terms["collision_event"] == 100.0 and now and not was)
+            assert terms["collision_event"] in (0.0, 100.0) and (terms["collision_event"] > 0) == (now and not was)
+            assert terms["collision"] == (10.0 if now else 0.0)
+            contacts.append(now)
+            was = now
+        summary = env.unwrapped.episode_safety()
+    finally:
+        env.close()
+    assert summary["collision_count"] >= 1
+    assert sum(events) == summary["collision_count"] and sum(contacts) == summary["contact_steps"]

@@ -263,3 +263,16 @@ def test_no_contact_scores_zero_and_the_summary_flags_an_unsafe_contact(people_m
     summary = m.summary()
     assert summary["unsafe_contact"] is True
     assert summary["max_pfl_speed_ratio"] == pytest.approx(fast.pfl_speed_ratio)
+
+
+def test_collision_started_marks_the_first_tick_of_each_contact_event(monitor):
+    touching = [far(k) for k in LINK_IDS]
+    touching[2] = Clearance(link=13, obstacle=102, distance_m=-0.001)
+    started = []
+    for cl in (None, touching, touching, None, touching):
+        s = monitor.assess(reading(cl), Q)
+        monitor.record(s, task_error_px=3.0, null_space_leak=0.0, d_rad_s=np.zeros(6), q=Q, feature_visible=True)
+        started.append(monitor.collision_started)
+    assert started == [False, True, False, False, True]
+    monitor.reset()
+    assert not monitor.collision_started

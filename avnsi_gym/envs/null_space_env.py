@@ -408,7 +408,10 @@ class NullSpaceEnv(gym.Env):
         self._assess_safety()
         obs = self._observation()
         margin = self.safety_config.safety_margin_m
-        terms = reward_terms(self.config.reward, self._error_px, a, self._clearances, margin, self._safety.in_collision)
+        terms = reward_terms(
+            self.config.reward, self._error_px, a, self._clearances, margin, self._safety.in_collision,
+            self.safety_monitor.collision_started,
+        )  # fmt: skip
         info = self._info(terms)
         return obs, reward(terms), False, False, info  # TimeLimit (gym.make) truncates
 

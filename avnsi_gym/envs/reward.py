@@ -12,12 +12,15 @@ from avnsi_gym.config import field
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """reward = -(w_task |e|/100px + w_effort mean(a^2) + w_clearance sum_links shortfall/margin + w_collision)."""
+    """reward = -(w_task |e|/100px + w_effort mean(a^2) + w_clearance sum_links shortfall/margin + w_collision
+    + w_collision_event): ``w_collision`` on every tick in contact, ``w_collision_event`` once per collision event (the
+    tick a contact begins), so a long contact and a brief one can be told apart or not."""
 
     w_task: float = field(1.0, lo=0.0, hi=1e6)
     w_effort: float = field(0.05, lo=0.0, hi=1e6)
     w_clearance: float = field(1.0, lo=0.0, hi=1e6)
     w_collision: float = field(10.0, lo=0.0, hi=1e6)
+    w_collision_event: float = field(0.0, lo=0.0, hi=1e6)
 
 
 def reward_terms(
@@ -27,11 +30,12 @@ def reward_terms(
     clearances: Sequence,
     safety_margin_m: float,
     in_collision: bool,
+    collision_started: bool = False,
 ) -> dict[str, float]:
     """The weighted penalty terms (``info["reward_terms"]``); the reward is minus their sum.
 
     ``clearances``: the per-link nearest obstacle points (anything with ``distance_m``), each short of
-    ``safety_margin_m`` adding its shortfall over the margin.
+    ``safety_margin_m`` adding its shortfall over the margin; ``collision_started``: this tick began a collision event.
     """
     shortfall = 0.0
     if safety_margin_m > 0:
@@ -41,6 +45,7 @@ def reward_terms(
         "effort": w.w_effort * float(action @ action) / action.size,
         "clearance": w.w_clearance * shortfall,
         "collision": w.w_collision * float(in_collision),
+        "collision_event": w.w_collision_event * float(collision_started),
     }
 
 

@@ -255,6 +255,7 @@ class SafetyMonitor:
         self._collision_events = 0
         self._contact_steps = 0
         self._was_in_contact = False
+        self._collision_started = False
         self._min_clearance = np.inf
         self._below_margin_steps = 0
         self._ssm_steps = 0
@@ -271,6 +272,11 @@ class SafetyMonitor:
         self._q_prev: np.ndarray | None = None
         self._shield_steps = 0
         self._stop_steps = 0
+
+    @property
+    def collision_started(self) -> bool:
+        """The last recorded tick began a collision event (contact after a tick without)."""
+        return self._collision_started
 
     def separation_m(self, person: PersonProximity | None) -> tuple[float, float]:
         """ISO/TS 15066 speed and separation monitoring: (separation, protective separation required) [m].
@@ -351,10 +357,9 @@ class SafetyMonitor:
         self._shield_steps += int(shield_scale < 1.0)
         self._stop_steps += int(protective_stop)
         contact = s.in_collision
-        if contact:
-            self._contact_steps += 1
-            if not self._was_in_contact:
-                self._collision_events += 1
+        self._collision_started = contact and not self._was_in_contact
+        self._contact_steps += int(contact)
+        self._collision_events += int(self._collision_started)
         self._was_in_contact = contact
         self._min_clearance = min(self._min_clearance, s.min_clearance_m)
         self._below_margin_steps += int(s.min_clearance_m < self.config.safety_margin_m)

@@ -14,3 +14,4 @@ reward:
   w_effort: 0.05     # per unit of mean squared action
   w_clearance: 1.0   # per link, fraction of the margin that is violated
   w_collision: 10.0  # per step in contact
+  w_collision_event: 0.0  # once per collision event, on the tick a contact begins

@@ -18,3 +18,4 @@ reward:
   w_effort: 0.05
   w_clearance: 1.0
   w_collision: 10.0
+  w_collision_event: 0.0  # once per collision event, on the tick a contact begins
