@@ -78,7 +78,7 @@ OUR_ERRORS = [
     (
         "train-unknown-preset",
         ["train", "--config", "nosuch", "--out", "{tmp}/t1"],
-        ["nosuch", "dagger, dagger_clairvoyant, dagger_push, dagger_push_ahead, ppo"],
+        ["nosuch", "dagger, dagger_clairvoyant, dagger_push, dagger_push_ahead, dagger_push_sweeps, ppo"],
     ),
     (
         "bench-negative-threads",

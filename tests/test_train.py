@@ -141,7 +141,8 @@ def test_resume_of_a_finished_run_is_refused(trained, tmp_path):
 def test_shipped_presets_load_by_name_and_empty_files_are_refused(tmp_path):
     assert load_train_config("ppo").train.algo == "PPO"
     presets = (
-        "dagger, dagger_clairvoyant, dagger_push, dagger_push_ahead, ppo, ppo_from_dagger, ppo_from_dagger_push, sac"
+        "dagger, dagger_clairvoyant, dagger_push, dagger_push_ahead, dagger_push_sweeps, ppo, ppo_from_dagger, "
+        "ppo_from_dagger_push, sac"
     )
     with pytest.raises(ConfigError, match=f"'nosuch' does not exist.*shipped presets: {presets}"):
         load_train_config("nosuch")
@@ -218,5 +219,6 @@ def test_shipped_configs_validate():
     from avnsi_gym.resources import configs_dir
 
     # the ppo_from_dagger presets need their init_from run folders (relative to the working folder)
-    for name in ("ppo", "sac", "dagger", "dagger_clairvoyant", "dagger_push", "dagger_push_ahead"):
+    imitation = ("dagger", "dagger_clairvoyant", "dagger_push", "dagger_push_ahead", "dagger_push_sweeps")
+    for name in ("ppo", "sac", *imitation):
         load_train_config(configs_dir() / "train" / f"{name}.yaml")
