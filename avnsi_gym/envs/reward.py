@@ -13,8 +13,8 @@ from avnsi_gym.config import field
 @dataclass(frozen=True)
 class RewardConfig:
     """reward = -(w_task |e|/100px + w_effort mean(a^2) + w_clearance sum_links shortfall/margin + w_collision
-    + w_collision_event): ``w_collision`` on every tick in contact, ``w_collision_event`` once per collision event (the
-    tick a contact begins), so a long contact and a brief one can be told apart or not."""
+    + w_collision_event): ``w_collision`` on every tick in contact, ``w_collision_event`` once per collision event (on
+    the tick a contact begins), which charges each collision once, whatever its length."""
 
     w_task: float = field(1.0, lo=0.0, hi=1e6)
     w_effort: float = field(0.05, lo=0.0, hi=1e6)

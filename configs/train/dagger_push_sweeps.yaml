@@ -12,7 +12,7 @@ clip_obs: 10.0
 seed: 0
 env_id: avnsi_gym/NullSpaceReach-v0
 max_episode_steps: null   # the scenarios' own (40 s for the co-worker)
-scenarios:                # cycled over each round's episodes: the co-worker suite's train split and moving_human
+scenarios:                # cycled over each round's episodes: the co-worker suite's train split, moving_human, sweeps
   - {scenario: coworker_reach, scenario_split: train}
   - {scenario: coworker_pick_place, scenario_split: train}
   - {scenario: moving_human, scenario_split: train}
