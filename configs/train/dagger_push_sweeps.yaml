@@ -2,7 +2,8 @@
 # (a forearm sweeping down through the workspace, and up) beside the recipe's three, and 20 episodes per round
 # instead of 12 (4 per scenario). moving_human's held-out sweeps (right to left) stay unseen: its train split sweeps
 # left to right, and sweep_vertical is vertical. Not the default agent (agents/dagger_push/README.md, "What was
-# tried"): on moving_human it collides as little as `repulsive`, with more intent than the effort target allows.
+# tried"): on moving_human 16-25/50 over three seeds (the default recipe 24-34/50 over four), worse on the split,
+# and for two of the seeds with more intent than the effort target allows.
 # avnsi-gym train --config configs/train/dagger_push_sweeps.yaml --out train_out/dagger_push_sweeps
 algo: dagger
 policy: PushWeightPolicy
