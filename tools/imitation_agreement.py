@@ -1,8 +1,8 @@
 """How closely a learner's intent follows an expert's on the states the learner visits, by clearance.
 
 The learner drives; at every tick the expert is asked what it would do there (as DAgger labels), and the two
-intents are compared, binned by the arm's minimum link clearance (``env.clearances``; the query radius when nothing
-is near). Per bin: ticks, mean ``|d_expert|`` and ``|d_learner|``, mean ``|d_learner - d_expert|`` and the mean
+intents are compared, binned by the arm's minimum link clearance (``info["min_clearance_m"]``; the query radius when
+nothing is near). Per bin: ticks, mean ``|d_expert|`` and ``|d_learner|``, mean ``|d_learner - d_expert|`` and the mean
 cosine between the two (ticks where either is zero left out of the cosine). A collision count says how often the
 learner collides where the bins are taken. This tells *where* a distilled operator departs from its teacher -- in
 contact, near, or where only the teacher's look-ahead acts -- with far fewer episodes than a collision rate needs.
@@ -83,12 +83,33 @@ def agreement(clearance_m: np.ndarray, expert: np.ndarray, learner: np.ndarray, 
     return rows
 
 
+class Labelled:
+    """An operator that acts as ``learner`` and asks ``expert`` at the same state first (as DAgger labels)."""
+
+    def __init__(self, learner: Any, expert: Any):
+        self.learner, self.expert = learner, expert
+        self.d_expert: list[np.ndarray] = []
+        self.d_learner: list[np.ndarray] = []
+
+    def reset(self, seed: int | None = None) -> None:
+        self.learner.reset(seed)
+        self.expert.reset(seed)
+        self.d_expert, self.d_learner = [], []
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        self.d_expert.append(np.asarray(self.expert.act(obs, info), float))
+        self.d_learner.append(np.asarray(self.learner.act(obs, info), float))
+        return self.d_learner[-1].astype(np.float32)
+
+
 def roll_out(unit: Unit, learner: tuple[str, dict], expert: tuple[str, dict], seed: int) -> dict[str, Any]:
     """One episode driven by ``learner`` and labelled by ``expert`` (name, keyword arguments): per tick the minimum
-    link clearance [m] and both intents, and the episode's collision count."""
+    link clearance [m] (``info["min_clearance_m"]`` of the state both were asked at) and both intents, and the
+    episode's collision count."""
     import gymnasium as gym
 
     import avnsi_gym  # noqa: F401 - registers the env IDs
+    from avnsi_gym.experiments.rollout import rollout
     from avnsi_gym.operators import make_operator
 
     kwargs = {"scenario": unit.source}
@@ -96,24 +117,13 @@ def roll_out(unit: Unit, learner: tuple[str, dict], expert: tuple[str, dict], se
         kwargs["scenario_split"] = unit.scenario_split
     env = gym.make(unit.env_id, **kwargs)
     try:
-        drive, label = make_operator(learner[0], env, **learner[1]), make_operator(expert[0], env, **expert[1])
-        obs, info = env.reset(seed=seed)
-        drive.reset(seed)
-        label.reset(seed)
-        clear, d_exp, d_learn = [], [], []
-        while True:
-            d_exp.append(np.asarray(label.act(obs, info), float))
-            d_learn.append(np.asarray(drive.act(obs, info), float))
-            distances = [c.distance_m for c in env.unwrapped.clearances]
-            clear.append(min(distances) if distances else np.inf)
-            obs, _, terminated, truncated, info = env.step(d_learn[-1].astype(np.float32))
-            if terminated or truncated:
-                break
+        op = Labelled(make_operator(learner[0], env, **learner[1]), make_operator(expert[0], env, **expert[1]))
+        traj = rollout(env, op, seed, record=("min_clearance_m",))
         collisions = int(env.unwrapped.episode_safety()["collision_count"])
     finally:
         env.close()
-    return {"clearance_m": np.array(clear), "expert": np.array(d_exp), "learner": np.array(d_learn),
-            "collisions": collisions}  # fmt: skip
+    return {"clearance_m": traj["min_clearance_m"][:-1], "expert": np.array(op.d_expert),
+            "learner": np.array(op.d_learner), "collisions": collisions}  # fmt: skip
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
